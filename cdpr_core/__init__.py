@@ -1,0 +1,75 @@
+"""cdpr_core: the pure-numpy engine of the cable-robot inspection console.
+
+Kinematics, cable tensions, speed profiles, the mission planner and the
+mission file format of the planar four-cable robot of Hong & Tan (2020).
+Lengths in mm, times in s, masses in kg, forces in N.
+"""
+
+from cdpr_core.errors import (
+    CdprError,
+    FieldProblem,
+    InputError,
+    KinematicsError,
+    MissionFileError,
+    PlanningError,
+    Violation,
+)
+from cdpr_core.kinematics import (
+    AmbiguousPoseWarning,
+    cable_accels_mm_s2,
+    cable_lengths_mm,
+    cable_speeds_mm_s,
+    cable_unit_vectors,
+    forward_kinematics,
+    forward_kinematics_all,
+    jacobian,
+)
+from cdpr_core.mission import MAX_WAYPOINTS, SCHEMA_VERSION, Mission, ProfileSpec, Waypoint
+from cdpr_core.planner import Plan, Segment, plan_id_for, plan_mission
+from cdpr_core.profiles import Profile, Trapezoid, equal_thirds, trapezoid
+from cdpr_core.robot import GRAVITY_MM_S2, RobotConfig
+from cdpr_core.statics import (
+    WorkspaceMap,
+    driven_tensions_n,
+    pose_problems,
+    tension_margin_n,
+    workspace_map,
+)
+
+__all__ = [
+    "GRAVITY_MM_S2",
+    "MAX_WAYPOINTS",
+    "SCHEMA_VERSION",
+    "AmbiguousPoseWarning",
+    "CdprError",
+    "FieldProblem",
+    "InputError",
+    "KinematicsError",
+    "Mission",
+    "MissionFileError",
+    "Plan",
+    "PlanningError",
+    "Profile",
+    "ProfileSpec",
+    "RobotConfig",
+    "Segment",
+    "Trapezoid",
+    "Violation",
+    "Waypoint",
+    "WorkspaceMap",
+    "cable_accels_mm_s2",
+    "cable_lengths_mm",
+    "cable_speeds_mm_s",
+    "cable_unit_vectors",
+    "driven_tensions_n",
+    "equal_thirds",
+    "forward_kinematics",
+    "forward_kinematics_all",
+    "jacobian",
+    "plan_id_for",
+    "plan_mission",
+    "pose_problems",
+    "tension_margin_n",
+    "trapezoid",
+    "workspace_map",
+]

@@ -1,0 +1,75 @@
+"""Print a plan's summary for a mission file: ``python -m cdpr_core MISSION [--robot FILE]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from cdpr_core.errors import CdprError, PlanningError
+from cdpr_core.mission import Mission
+from cdpr_core.planner import Plan, plan_mission
+from cdpr_core.robot import RobotConfig
+
+DEFAULT_ROBOT = Path("missions/robot.json")
+
+
+def _table(plan: Plan) -> str:
+    s = plan.summary()
+    lines = [
+        f"mission      {s['mission_name']}  (plan {s['plan_id']})",
+        f"profile      {s['profile']['kind']}, v_max {s['profile']['v_max_mm_s']:g} mm/s, "
+        f"a_max {s['profile']['a_max_mm_s2']:g} mm/s^2, {s['control_rate_hz']:g} Hz",
+        f"duration     {s['duration_s']:.3f} s over {s['n_segments']} segments, "
+        f"{s['path_length_mm']:.1f} mm, {s['n_samples']} samples",
+        f"cable speed  L2 {s['peak_cable_speed_mm_s']['L2']:.1f}, "
+        f"L3 {s['peak_cable_speed_mm_s']['L3']:.1f} mm/s peak",
+        f"cable accel  L2 {s['peak_cable_accel_mm_s2']['L2']:.1f}, "
+        f"L3 {s['peak_cable_accel_mm_s2']['L3']:.1f} mm/s^2 peak",
+        f"tensions     T2 {s['tension_min_n']['T2']:.1f}..{s['tension_max_n']['T2']:.1f} N, "
+        f"T3 {s['tension_min_n']['T3']:.1f}..{s['tension_max_n']['T3']:.1f} N, "
+        f"lowest margin {s['lowest_tension_margin_n']:.2f} N",
+        "",
+        " seg  from (mm)           to (mm)             length mm  time s  peak mm/s",
+    ]
+    for seg in plan.segments:
+        lines.append(
+            f" {seg.index + 1:>3}  ({seg.start_mm[0]:6.0f}, {seg.start_mm[1]:6.0f})  "
+            f"-> ({seg.end_mm[0]:6.0f}, {seg.end_mm[1]:6.0f})  {seg.length_mm:10.1f}  "
+            f"{seg.duration_s:6.3f}  {seg.peak_speed_mm_s:9.1f}"
+        )
+    lines += [f"warning: {w}" for w in plan.warnings]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cdpr_core", description=__doc__)
+    parser.add_argument("mission", type=Path, help="mission file (JSON)")
+    parser.add_argument(
+        "--robot",
+        type=Path,
+        help=f"robot file (default: the mission's, else "
+        f"{DEFAULT_ROBOT} when present, else the built-in default)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    args = parser.parse_args(argv)
+    try:
+        mission = Mission.load(args.mission)
+        robot_path = args.robot or (DEFAULT_ROBOT if mission.robot is None else None)
+        robot = RobotConfig.load(robot_path) if robot_path and robot_path.exists() else None
+        if args.robot and robot is None:
+            raise CdprError(f"{args.robot}: no such robot file")
+        plan = plan_mission(mission, robot)
+    except PlanningError as exc:
+        print(str(exc), file=sys.stderr)
+        return 3
+    except CdprError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(plan.summary(), indent=2) if args.json else _table(plan))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

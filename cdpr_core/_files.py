@@ -1,0 +1,61 @@
+"""Reading and atomically writing the engine's JSON files."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from cdpr_core.errors import FieldProblem, MissionFileError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def problems_from_validation(error: ValidationError) -> list[FieldProblem]:
+    """Turn pydantic's errors into field paths and reasons in words."""
+    problems = []
+    for item in error.errors(include_url=False):
+        path = ".".join(str(part) for part in item["loc"])
+        reason = item["msg"]
+        if item["type"] == "finite_number":
+            reason = "must be a finite number (NaN and infinity are refused)"
+        problems.append(FieldProblem(path, reason))
+    return problems
+
+
+def read_model(model: type[M], path: str | os.PathLike[str]) -> M:
+    """Parse a JSON file into ``model``; every failure is a MissionFileError naming the path."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise MissionFileError(str(path), f"cannot read the file: {exc.strerror}") from exc
+    if not raw.strip():
+        raise MissionFileError(str(path), "the file is empty")
+    try:
+        return model.model_validate_json(raw)
+    except ValidationError as exc:
+        raise MissionFileError(str(path), problems_from_validation(exc)) from exc
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` so that a crash leaves either the old file or the new one, never half."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # make the rename itself durable
+    finally:
+        os.close(dir_fd)

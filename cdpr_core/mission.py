@@ -1,0 +1,106 @@
+"""The mission file: a versioned JSON document of waypoints and a speed profile.
+
+Example (``missions/paper_example.json``)::
+
+    {"schema_version": 1, "name": "paper_example",
+     "waypoints": [{"x_mm": 200, "y_mm": 1300}, {"x_mm": 1800, "y_mm": 1250}, ...],
+     "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
+     "control_rate_hz": 1000}
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from cdpr_core._files import atomic_write_text, read_model
+from cdpr_core.robot import RobotConfig
+
+SCHEMA_VERSION = 1
+MAX_WAYPOINTS = 10_000
+PROFILE_KINDS = ("trapezoid", "equal_thirds")
+
+_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Waypoint(BaseModel):
+    """A defect to visit: where, and how long the camera holds still there."""
+
+    model_config = _STRICT
+
+    x_mm: float = Field(description="x on the wall, mm from the left anchors", examples=[200.0])
+    y_mm: float = Field(description="y on the wall, mm above the bottom anchors", examples=[1300.0])
+    dwell_s: float = Field(
+        0.0, ge=0, le=3600, description="Hold time for the camera at this point, s"
+    )
+    label: str | None = Field(None, max_length=100, description="Defect label, e.g. 'tube 14'")
+
+
+class ProfileSpec(BaseModel):
+    """Speed profile of every segment, with the platform's Cartesian limits."""
+
+    model_config = _STRICT
+
+    kind: Literal["trapezoid", "equal_thirds"] = Field(
+        description="'trapezoid' (time-optimal for v_max, a_max) or 'equal_thirds' (the paper's)"
+    )
+    v_max_mm_s: float = Field(gt=0, le=10_000, description="Platform speed limit, mm/s")
+    a_max_mm_s2: float = Field(gt=0, le=100_000, description="Platform acceleration limit, mm/s^2")
+
+
+class Mission(BaseModel):
+    """A saved inspection mission. ``schema_version`` absent means the current one."""
+
+    model_config = _STRICT
+
+    schema_version: int = Field(
+        SCHEMA_VERSION, description=f"File format version; this console reads {SCHEMA_VERSION}"
+    )
+    name: str = Field(min_length=1, max_length=100, description="Mission name")
+    waypoints: list[Waypoint] = Field(
+        min_length=1,
+        max_length=MAX_WAYPOINTS,
+        description=f"Defects in visiting order, at most {MAX_WAYPOINTS}",
+    )
+    profile: ProfileSpec
+    control_rate_hz: float = Field(
+        1000.0, ge=10, le=10_000, description="Drive control rate: setpoints per second, Hz"
+    )
+    robot: RobotConfig | None = Field(
+        None, description="The robot this mission was planned for (absent: the installation's)"
+    )
+
+    @field_validator("schema_version")
+    @classmethod
+    def _known_version(cls, value: int) -> int:
+        if value > SCHEMA_VERSION:
+            raise ValueError(
+                f"version {value} is newer than this console understands ({SCHEMA_VERSION}); "
+                "update the console to open it"
+            )
+        if value < 1:
+            raise ValueError(f"version {value} is not a known mission format")
+        return value
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, value: str) -> str:
+        if not value.strip():
+            raise ValueError("must not be blank")
+        if any(not ch.isprintable() for ch in value):
+            raise ValueError("must not contain control characters")
+        return value
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Mission:
+        """Read a mission file; a bad one raises MissionFileError naming the field."""
+        return read_model(cls, path)
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write atomically: a crash mid-write leaves the old file or the new one."""
+        atomic_write_text(path, self.to_json() + "\n")
+
+    def to_json(self) -> str:
+        return self.model_dump_json(indent=2, exclude_none=True)

@@ -1,0 +1,117 @@
+"""The robot file: frame geometry, platform, cable and winch limits, the wall."""
+
+from __future__ import annotations
+
+import os
+from typing import Self
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from cdpr_core._files import atomic_write_text, read_model
+
+GRAVITY_MM_S2 = 9810.0
+
+_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class RobotConfig(BaseModel):
+    """One installation of the planar cable robot (Hong & Tan 2020).
+
+    Anchors, ordered L1..L4: P1 = (0, 0) bottom left (passive), P2 = (0, H) top
+    left (driven), P3 = (W, H) top right (driven), P4 = (W, 0) bottom right
+    (passive). The wall is z = 0, x right, y up, gravity along -y.
+
+    The default 2000 x 1500 mm frame is an assumption: the paper's Figure 1,
+    which carries the size, is missing; its example path spans x 200..1800 mm,
+    y 700..1300 mm, which this frame contains with a 200 mm border.
+    """
+
+    model_config = _STRICT
+
+    frame_width_mm: float = Field(
+        2000.0, gt=0, le=100_000, description="W: distance between the left and right anchors, mm"
+    )
+    frame_height_mm: float = Field(
+        1500.0, gt=0, le=100_000, description="H: distance between the bottom and top anchors, mm"
+    )
+    platform_mass_kg: float = Field(
+        4.0, gt=0, le=1000, description="Camera platform mass, kg (a point mass)"
+    )
+    passive_force_n: float = Field(
+        5.0, ge=0, le=10_000, description="Constant pull of each string-pot cable (L1, L4), N"
+    )
+    tension_min_n: float = Field(
+        5.0, ge=0, description="Lowest allowed tension of a driven cable (slack below), N"
+    )
+    tension_max_n: float = Field(
+        200.0, gt=0, le=100_000, description="Highest allowed tension of a driven cable, N"
+    )
+    drum_radius_mm: float = Field(30.0, gt=0, le=1000, description="Winch drum radius, mm")
+    winch_torque_max_n_m: float = Field(
+        10.0, gt=0, le=10_000, description="Peak torque of a winch motor at the drum, N m"
+    )
+    cable_speed_max_mm_s: float = Field(
+        300.0, gt=0, le=100_000, description="Winch limit on |dL/dt| of L2 and L3, mm/s"
+    )
+    cable_accel_max_mm_s2: float = Field(
+        600.0, gt=0, le=1_000_000, description="Winch limit on |d2L/dt2| of L2 and L3, mm/s^2"
+    )
+    sensor_speed_max_mm_s: float = Field(
+        1000.0, gt=0, le=100_000, description="String-pot limit on |dL/dt| of L1 and L4, mm/s"
+    )
+    edge_margin_mm: float = Field(
+        100.0, ge=0, description="Keep-out band along every frame edge, mm"
+    )
+    home_x_mm: float = Field(1000.0, description="Home pose x (homing reference), mm")
+    home_y_mm: float = Field(1000.0, description="Home pose y (homing reference), mm")
+    tube_pitch_mm: float = Field(
+        76.2, gt=0, le=10_000, description="Boiler wall: centre distance of adjacent tubes, mm"
+    )
+    tube_diameter_mm: float = Field(
+        63.5, gt=0, le=10_000, description="Boiler wall: outer tube diameter, mm"
+    )
+    notes: str = Field("", max_length=2000, description="Free text: assumptions, provenance")
+
+    @model_validator(mode="after")
+    def _geometry_is_possible(self) -> Self:
+        w, h, m = self.frame_width_mm, self.frame_height_mm, self.edge_margin_mm
+        if self.tension_min_n >= self.tension_max_n:
+            raise ValueError(
+                f"tension_min_n ({self.tension_min_n} N) must be below "
+                f"tension_max_n ({self.tension_max_n} N)"
+            )
+        if 2 * m >= min(w, h):
+            raise ValueError(f"edge_margin_mm ({m} mm) leaves no workspace in a {w} x {h} mm frame")
+        if not (m <= self.home_x_mm <= w - m and m <= self.home_y_mm <= h - m):
+            raise ValueError(
+                f"home ({self.home_x_mm}, {self.home_y_mm}) mm is outside the frame "
+                f"less its {m} mm margin"
+            )
+        if self.tube_diameter_mm > self.tube_pitch_mm:
+            raise ValueError(
+                f"tube_diameter_mm ({self.tube_diameter_mm}) exceeds tube_pitch_mm "
+                f"({self.tube_pitch_mm}): tubes would overlap"
+            )
+        return self
+
+    @property
+    def anchors_mm(self) -> NDArray[np.float64]:
+        """Anchor positions P1..P4, shape (4, 2), mm."""
+        w, h = self.frame_width_mm, self.frame_height_mm
+        return np.array([[0.0, 0.0], [0.0, h], [w, h], [w, 0.0]])
+
+    @property
+    def home_mm(self) -> NDArray[np.float64]:
+        """Home position, shape (2,), mm."""
+        return np.array([self.home_x_mm, self.home_y_mm])
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> RobotConfig:
+        """Read a robot file; a bad one raises MissionFileError naming the field."""
+        return read_model(cls, path)
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write atomically: a crash leaves the old file or the new one."""
+        atomic_write_text(path, self.model_dump_json(indent=2) + "\n")

@@ -1,0 +1,45 @@
+"""The console's error hierarchy (service layer), drawn once here.
+
+    AppError               base: an expected failure with an HTTP status and words
+    ├── NotFoundError      404: no such mission, plan, run
+    ├── ConflictError      409: the state forbids it (a run is active, version mismatch,
+    │                           drive not enabled and homed, invalid transition)
+    ├── PreconditionError  412/428: If-Match missing or stale
+    └── ForbiddenError     403: the token's role may not do this
+
+Engine errors (cdpr_core.CdprError) map to 422 in the one exception handler.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class AppError(Exception):
+    status: int = 400
+    title: str = "Bad request"
+
+    def __init__(self, detail: str, **extra: Any) -> None:
+        super().__init__(detail)
+        self.detail = detail
+        self.extra = extra
+
+
+class NotFoundError(AppError):
+    status = 404
+    title = "Not found"
+
+
+class ConflictError(AppError):
+    status = 409
+    title = "Conflict"
+
+
+class PreconditionError(AppError):
+    status = 412
+    title = "Precondition failed"
+
+
+class ForbiddenError(AppError):
+    status = 403
+    title = "Forbidden"

@@ -85,15 +85,15 @@ def _where(plan: Plan, segment: int) -> str:
 
 def _runs(plan: Plan, check: _Check) -> list[Violation]:
     tol = 1e-9 * max(abs(check.limit), 1.0)
+    # Negated comparisons so that NaN counts as bad; the excess is computed only if needed.
     if check.bound == "max":
-        bad = ~(check.values <= check.limit + tol)  # NaN counts as bad
-        excess = np.where(np.isnan(check.values), np.inf, check.values - check.limit)
+        idx = np.flatnonzero(~(check.values <= check.limit + tol))
     else:
-        bad = ~(check.values >= check.limit - tol)
-        excess = np.where(np.isnan(check.values), np.inf, check.limit - check.values)
-    idx = np.flatnonzero(bad)
+        idx = np.flatnonzero(~(check.values >= check.limit - tol))
     if idx.size == 0:
         return []
+    over = check.values - check.limit if check.bound == "max" else check.limit - check.values
+    excess = np.where(np.isnan(check.values), np.inf, over)
     seg = plan.segment_index[idx]
     breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(seg) != 0)) + 1
     starts = np.concatenate([[0], breaks])

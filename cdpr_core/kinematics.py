@@ -92,26 +92,41 @@ def cable_state(
 ) -> tuple[Array, Array, Array, Array, Array]:
     """Cable lengths, speeds, accelerations and unit vectors u_x, u_y, each (4, N).
 
-    Inputs are rows: x_mm, y_mm (N,), v_mm_s and a_mm_s2 (2, N). No validation,
-    and laid out cable-major (4, N) with buffers reused, because the planner
-    calls it on tens of thousands of samples that it built itself.
+    Inputs are rows: x_mm, y_mm (N,), v_mm_s and a_mm_s2 (2, N). No validation:
+    the planner calls it on tens of thousands of samples that it built itself.
+    The anchors sit on a rectangle, so p - P_i has only two distinct x rows
+    (x, x - W) and two y rows (y, y - H); products are formed once per row and
+    combined per cable, and everything is written into one preallocated block,
+    because fresh temporaries cost more than the arithmetic here.
     """
-    anchors = robot.anchors_mm
-    dx = x_mm[None, :] - anchors[:, 0, None]
-    dy = y_mm[None, :] - anchors[:, 1, None]
-    length = np.sqrt(dx * dx + dy * dy)
-    inv = 1.0 / length
-    speed = dx * v_mm_s[0]
-    speed += dy * v_mm_s[1]
-    speed *= inv
-    accel = dx * a_mm_s2[0]
-    accel += dy * a_mm_s2[1]
-    accel += v_mm_s[0] ** 2 + v_mm_s[1] ** 2
-    accel -= speed * speed
-    accel *= inv
-    dx *= -inv  # reuse the buffers: u = (P_i - p) / L_i
-    dy *= -inv
-    return length, speed, accel, dx, dy
+    n = x_mm.size
+    dx = np.empty((2, n))
+    dy = np.empty((2, n))
+    dx[0], dy[0] = x_mm, y_mm
+    np.subtract(x_mm, robot.frame_width_mm, out=dx[1])
+    np.subtract(y_mm, robot.frame_height_mm, out=dy[1])
+    dx2, dy2 = dx * dx, dy * dy
+    dxv, dyv = dx * v_mm_s[0], dy * v_mm_s[1]
+    dxa, dya = dx * a_mm_s2[0], dy * a_mm_s2[1]
+    v2 = v_mm_s[0] ** 2 + v_mm_s[1] ** 2
+    length, speed, accel, ux, uy = np.empty((5, 4, n))
+    inv = np.empty(n)
+    for i, (xi, yi) in enumerate(_ANCHOR_ROWS):  # four cables, each a whole-row operation
+        np.sqrt(np.add(dx2[xi], dy2[yi], out=length[i]), out=length[i])
+        np.divide(1.0, length[i], out=inv)
+        np.multiply(np.add(dxv[xi], dyv[yi], out=speed[i]), inv, out=speed[i])
+        np.add(dxa[xi], dya[yi], out=accel[i])
+        accel[i] += v2
+        accel[i] -= speed[i] * speed[i]
+        accel[i] *= inv
+        np.negative(inv, out=inv)  # u = (P_i - p) / L_i
+        np.multiply(dx[xi], inv, out=ux[i])
+        np.multiply(dy[yi], inv, out=uy[i])
+    return length, speed, accel, ux, uy
+
+
+# Which x row (0: x, 1: x - W) and y row (0: y, 1: y - H) each anchor P1..P4 uses.
+_ANCHOR_ROWS = ((0, 0), (0, 1), (1, 1), (1, 0))
 
 
 def jacobian(robot: RobotConfig, p_mm: ArrayLike) -> Array:

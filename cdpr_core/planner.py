@@ -32,7 +32,7 @@ from cdpr_core.profiles import (
     TimeScaled,
     equal_thirds_params,
     trapezoid_params,
-    trapezoid_samples,
+    trapezoid_phase_samples,
 )
 from cdpr_core.robot import RobotConfig
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
@@ -269,12 +269,14 @@ def plan_mission(
 
     ones = np.ones(n_wp)
     if not shapes:
-        s, sd, sdd = trapezoid_samples(
+        t_accel = cruise / accel
+        zeros = 0 * ones  # a dwell is a zero-length trapezoid
+        s, sd, sdd = trapezoid_phase_samples(
             local_t,
-            per_block(0 * ones, length),
-            per_block(ones, cruise),
-            per_block(ones, accel),
-            per_block(0 * ones, duration),
+            per_block(zeros, t_accel),
+            per_block(zeros, duration - t_accel),
+            per_block(zeros, cruise),
+            per_block(zeros, accel),
         )
     else:  # one vectorized evaluation per segment
         s, sd, sdd = (np.zeros(n - 1) for _ in range(3))
@@ -296,6 +298,7 @@ def plan_mission(
         np.multiply(sdd, dir_xy, out=acc[axis, 1:])
     seg_last = block_end[1::2]
     pos[:, seg_last] = points[1:].T  # exactly on the waypoint, not B1 + D n rounded
+    vel[:, seg_last] = 0.0  # and exactly at rest
 
     wp_range = np.arange(n_wp, dtype=np.int64)
     seg_range = np.arange(n_wp - 1, dtype=np.int64)

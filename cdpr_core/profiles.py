@@ -31,6 +31,30 @@ class Profile(Protocol):
     def evaluate(self, t_s: ArrayLike) -> tuple[Array, Array, Array]: ...
 
 
+def trapezoid_phase_samples(
+    t_s: Array,
+    accel_time_s: Array | float,
+    decel_start_s: Array | float,
+    cruise_mm_s: Array | float,
+    accel_mm_s2: Array | float,
+) -> tuple[Array, Array, Array]:
+    """The trapezoid of the paper's equation 13 for 0 <= t <= T, elementwise and branch-free.
+
+    With r = min(t, t_a) the time spent accelerating and f = max(t - (T - t_a), 0)
+    the time spent decelerating: s = a (r - f)(r + f) / 2 + v (t - r),
+    ds/dt = a (r - f). A zero-length "profile" (all parameters 0) holds at 0.
+    """
+    r = np.minimum(t_s, accel_time_s)
+    f = np.maximum(t_s - decel_start_s, 0.0)
+    r_minus_f = r - f
+    speed = accel_mm_s2 * r_minus_f
+    s = 0.5 * speed * (r + f)
+    s += cruise_mm_s * (t_s - r)
+    rising = t_s <= accel_time_s
+    accel = accel_mm_s2 * (rising.astype(np.float64) - (t_s > decel_start_s))
+    return s, speed, accel
+
+
 def trapezoid_samples(
     t_s: Array,
     distance_mm: Array | float,
@@ -38,27 +62,18 @@ def trapezoid_samples(
     accel_mm_s2: Array | float,
     duration_s: Array | float,
 ) -> tuple[Array, Array, Array]:
-    """The trapezoid of the paper's equation 13, evaluated elementwise.
+    """s, ds/dt, d2s/dt2 of a trapezoid at times t_s; at rest outside [0, T].
 
-    Every argument is an array of one shape (or broadcastable); t is clipped to
-    [0, T], so the profile holds at rest outside its span.
+    Every argument is an array of one shape (or broadcastable).
     """
+    t_a = np.divide(cruise_mm_s, accel_mm_s2)
     t = np.clip(t_s, 0.0, duration_s)
-    t_a = cruise_mm_s / accel_mm_s2
-    rise = t <= t_a
-    fall = t > duration_s - t_a
-    t_left = duration_s - t
-    s = np.where(
-        rise,
-        0.5 * accel_mm_s2 * t**2,
-        np.where(
-            fall,
-            distance_mm - 0.5 * accel_mm_s2 * t_left**2,
-            cruise_mm_s * t - cruise_mm_s**2 / (2 * accel_mm_s2),
-        ),
+    s, v, a = trapezoid_phase_samples(
+        t, t_a, np.subtract(duration_s, t_a), cruise_mm_s, accel_mm_s2
     )
-    v = np.where(rise, accel_mm_s2 * t, np.where(fall, accel_mm_s2 * t_left, cruise_mm_s))
-    a = np.where(rise, accel_mm_s2, np.where(fall, -accel_mm_s2, 0.0))
+    end = t_s >= duration_s
+    s = np.where(end, distance_mm, s)  # exactly D, and exactly at rest, at and after the end
+    v = np.where(end, 0.0, v)
     a = np.where((t_s < 0) | (t_s > duration_s), 0.0, a)
     return s, v, a
 

@@ -19,10 +19,12 @@ class AppError(Exception):
     status: int = 400
     title: str = "Bad request"
 
-    def __init__(self, detail: str, **extra: Any) -> None:
+    def __init__(self, detail: str, *, status_override: int | None = None, **extra: Any) -> None:
         super().__init__(detail)
         self.detail = detail
         self.extra = extra
+        if status_override is not None:
+            self.status = status_override
 
 
 class NotFoundError(AppError):

@@ -1,0 +1,106 @@
+"""The missions folder over REST: list, create, read, replace (If-Match), delete."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Header, Path, Response, status
+
+from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.schemas import MissionList, MissionOut, Problem
+from app.errors import AppError
+from app.missions.store import MissionEntry, MissionNameError, validate_mission_name
+from cdpr_core import Mission
+
+router = APIRouter(prefix="/missions", tags=["missions"])
+ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)}
+NamePath = Annotated[str, Path(max_length=200, description="Mission name (its file name)")]
+
+
+def _checked(name: str) -> str:
+    try:
+        return validate_mission_name(name)
+    except MissionNameError as exc:
+        raise AppError(str(exc), status_override=422, field="name") from exc
+
+
+def _out(entry: MissionEntry, response: Response) -> MissionOut:
+    response.headers["ETag"] = f'"{entry.version}"'
+    return MissionOut(
+        name=entry.name,
+        version=entry.version,
+        modified_at=entry.modified_at,
+        mission=entry.mission,
+        error=entry.error,
+    )
+
+
+@router.get("", response_model=MissionList, summary="Every mission file", responses=ERRORS)
+def list_missions(services: ServicesDep, _: Viewer) -> MissionList:
+    entries = services.missions.list()
+    return MissionList(
+        missions=[
+            MissionOut(
+                name=e.name,
+                version=e.version,
+                modified_at=e.modified_at,
+                mission=e.mission,
+                error=e.error,
+            )
+            for e in entries
+        ]
+    )
+
+
+@router.post(
+    "",
+    response_model=MissionOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Save a new mission (its name is its file name)",
+    responses=ERRORS,
+)
+def create_mission(
+    mission: Mission, services: ServicesDep, _: Operator, response: Response
+) -> MissionOut:
+    _checked(mission.name)
+    entry = services.missions.create(mission)
+    response.headers["Location"] = f"/api/v1/missions/{entry.name}"
+    return _out(entry, response)
+
+
+@router.get("/{name}", response_model=MissionOut, summary="One mission", responses=ERRORS)
+def get_mission(name: NamePath, services: ServicesDep, _: Viewer, response: Response) -> MissionOut:
+    return _out(services.missions.get(_checked(name)), response)
+
+
+@router.put(
+    "/{name}",
+    response_model=MissionOut,
+    summary="Replace a mission; If-Match must carry its current version",
+    responses=ERRORS,
+)
+def replace_mission(
+    name: NamePath,
+    mission: Mission,
+    services: ServicesDep,
+    _: Operator,
+    response: Response,
+    if_match: Annotated[str | None, Header(description="The version from GET (ETag)")] = None,
+) -> MissionOut:
+    return _out(services.missions.replace(_checked(name), mission, if_match), response)
+
+
+@router.delete(
+    "/{name}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Delete a mission; If-Match must carry its current version",
+    responses=ERRORS,
+)
+def delete_mission(
+    name: NamePath,
+    services: ServicesDep,
+    _: Operator,
+    if_match: Annotated[str | None, Header(description="The version from GET (ETag)")] = None,
+) -> Response:
+    services.missions.delete(_checked(name), if_match)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,85 @@
+"""Plan a mission and read the plan back, whole or as decimated samples (JSON or CSV)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, Path, Query, Response, status
+
+from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
+from app.plans.service import decimated_samples, samples_csv
+from cdpr_core import Plan
+
+router = APIRouter(prefix="/plans", tags=["plans"])
+ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 422)}
+PlanIdPath = Annotated[str, Path(max_length=64, description="plan_id from POST /plans")]
+
+
+def plan_out(plan: Plan) -> PlanOut:
+    summary = plan.summary()
+    segments = summary.pop("segments")
+    return PlanOut(
+        plan_id=plan.plan_id,
+        mission_name=plan.mission.name,
+        duration_s=plan.duration_s,
+        n_samples=int(plan.t_s.size),
+        control_rate_hz=plan.control_rate_hz,
+        summary=summary,
+        segments=[SegmentOut(**s) for s in segments],
+        warnings=list(plan.warnings),
+    )
+
+
+@router.post(
+    "",
+    response_model=PlanOut,
+    status_code=status.HTTP_201_CREATED,
+    summary="Plan and check a mission; 422 lists every violation when it is infeasible",
+    responses=ERRORS,
+)
+def create_plan(
+    body: PlanRequest, services: ServicesDep, _: Operator, response: Response
+) -> PlanOut:
+    mission = body.mission
+    if mission is None:
+        assert body.mission_name is not None  # the model allows exactly one
+        entry = services.missions.get(body.mission_name)
+        if entry.mission is None:
+            from app.errors import AppError
+
+            raise AppError(
+                f"mission '{entry.name}' is not valid: {entry.error}", status_override=422
+            )
+        mission = entry.mission
+    plan = services.plans.plan(mission)
+    response.headers["Location"] = f"/api/v1/plans/{plan.plan_id}"
+    return plan_out(plan)
+
+
+@router.get(
+    "/{plan_id}", response_model=PlanOut, summary="A plan held by the console", responses=ERRORS
+)
+def get_plan(plan_id: PlanIdPath, services: ServicesDep, _: Viewer) -> PlanOut:
+    return plan_out(services.plans.get(plan_id))
+
+
+@router.get(
+    "/{plan_id}/samples",
+    response_model=SamplesOut,
+    summary="Decimated samples as JSON columns, or CSV with 'Accept: text/csv'",
+    responses={**ERRORS, 200: {"content": {"text/csv": {}}}},
+)
+def get_samples(
+    plan_id: PlanIdPath,
+    services: ServicesDep,
+    _: Viewer,
+    rate_hz: Annotated[
+        float, Query(gt=0, le=10_000, description="Samples per second wanted, Hz")
+    ] = 50.0,
+    accept: Annotated[str | None, Header()] = None,
+) -> Any:
+    samples = decimated_samples(services.plans.get(plan_id), rate_hz)
+    if accept and "text/csv" in accept:
+        return Response(samples_csv(samples), media_type="text/csv")
+    return samples

@@ -1,0 +1,71 @@
+"""The composition root: ``create_app(settings)`` builds every service in the lifespan.
+
+Nothing is built at import time. ``python -m uvicorn app.main:create_app --factory``
+starts the console with settings from the environment (``CDPR_*``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from app.api import health, missions, plans
+from app.api.limits import BodySizeLimit
+from app.api.problems import install_problem_handlers
+from app.auth import TokenRegistry, load_or_create_tokens
+from app.missions import MissionStore
+from app.plans import PlanService
+from app.services import Services
+from app.settings import Settings
+from cdpr_core import RobotConfig
+
+log = logging.getLogger("cdpr")
+API_PREFIX = "/api/v1"
+
+DESCRIPTION = """Operator console for planar cable-driven boiler-wall inspection robots.
+
+Every endpoint but `/health` needs `Authorization: Bearer <token>`: the `viewer` role reads,
+the `operator` role also writes, plans and moves the robot. Errors are
+`application/problem+json`. Lengths are mm, times s, forces N.
+"""
+
+
+def build_services(settings: Settings) -> Services:
+    """Everything the API needs, from settings alone (also used by tests and tools)."""
+    robot = RobotConfig.load(settings.robot_path)
+    tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
+    return Services(
+        settings=settings,
+        robot=robot,
+        tokens=tokens,
+        missions=MissionStore(settings.missions_dir),
+        plans=PlanService(robot, settings.plan_cache_size),
+    )
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        services = build_services(settings)
+        app.state.services = services
+        try:
+            yield
+        finally:
+            pass
+
+    app = FastAPI(
+        title="Cable-robot inspection console",
+        version=health.VERSION,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+    )
+    install_problem_handlers(app)
+    for router in (health.router, missions.router, plans.router):
+        app.include_router(router, prefix=API_PREFIX)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    return app

@@ -1,0 +1,133 @@
+"""Mission files in one folder: validated names, atomic writes, optimistic versions.
+
+A mission's version is a hash of its file's bytes; it is the HTTP ETag, and a
+PUT or DELETE must name it in If-Match so two clients never overwrite each
+other unknowingly. ``robot.json`` lives in the same folder and is not a mission.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import threading
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from app.errors import ConflictError, NotFoundError, PreconditionError
+from cdpr_core import Mission, MissionFileError
+from cdpr_core._files import atomic_write_text
+
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+RESERVED = {"robot"}
+
+
+class MissionNameError(ValueError):
+    """A mission name that cannot be a file name here."""
+
+
+def validate_mission_name(name: str) -> str:
+    """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot'."""
+    if not NAME_PATTERN.fullmatch(name) or ".." in name or name.endswith("."):
+        raise MissionNameError(
+            "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', "
+            "starting with a letter or digit, with no '..' and no path separators"
+        )
+    if name.lower() in RESERVED:
+        raise MissionNameError(f"'{name}' is reserved for the robot file")
+    return name
+
+
+def version_of(raw: bytes) -> str:
+    return hashlib.sha256(raw).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class MissionEntry:
+    """One file in the folder: a valid mission, or the reason it is not one."""
+
+    name: str
+    version: str
+    modified_at: str
+    mission: Mission | None
+    error: str | None = None
+
+
+class MissionStore:
+    """Thread-safe CRUD over ``<folder>/<name>.json``."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        folder.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+
+    def _path(self, name: str) -> Path:
+        return self.folder / f"{validate_mission_name(name)}.json"
+
+    def _entry(self, path: Path) -> MissionEntry:
+        raw = path.read_bytes()
+        modified = datetime.fromtimestamp(path.stat().st_mtime, UTC).isoformat()
+        try:
+            mission, error = Mission.load(path), None
+        except MissionFileError as exc:
+            mission, error = None, str(exc)
+        return MissionEntry(path.stem, version_of(raw), modified, mission, error)
+
+    def list(self) -> list[MissionEntry]:
+        """Every mission file, valid or not (an invalid one says why), sorted by name."""
+        entries = []
+        for path in sorted(self.folder.glob("*.json")):
+            if path.stem.lower() in RESERVED or not NAME_PATTERN.fullmatch(path.stem):
+                continue
+            entries.append(self._entry(path))
+        return entries
+
+    def get(self, name: str) -> MissionEntry:
+        path = self._path(name)
+        if not path.exists():
+            raise NotFoundError(f"no mission named '{name}'")
+        return self._entry(path)
+
+    def create(self, mission: Mission) -> MissionEntry:
+        path = self._path(mission.name)
+        with self._lock:
+            if path.exists():
+                raise ConflictError(
+                    f"a mission named '{mission.name}' exists already: PUT it with its version "
+                    "in If-Match to replace it"
+                )
+            atomic_write_text(path, mission.to_json() + "\n")
+            return self._entry(path)
+
+    def replace(self, name: str, mission: Mission, if_match: str | None) -> MissionEntry:
+        path = self._path(name)
+        if mission.name != name:
+            raise ConflictError(
+                f"the body's name '{mission.name}' differs from the path's '{name}'", field="name"
+            )
+        with self._lock:
+            self._check_version(path, name, if_match)
+            atomic_write_text(path, mission.to_json() + "\n")
+            return self._entry(path)
+
+    def delete(self, name: str, if_match: str | None) -> None:
+        path = self._path(name)
+        with self._lock:
+            self._check_version(path, name, if_match)
+            path.unlink()
+
+    def _check_version(self, path: Path, name: str, if_match: str | None) -> None:
+        if not path.exists():
+            raise NotFoundError(f"no mission named '{name}'")
+        if if_match is None:
+            raise PreconditionError(
+                "send the mission's current version in If-Match (GET it for its ETag), "
+                "so that another client's change is not overwritten",
+                status_override=428,
+            )
+        current = version_of(path.read_bytes())
+        if if_match.strip().strip('"') not in (current, "*"):
+            raise PreconditionError(
+                f"mission '{name}' changed since version {if_match}: it is now at {current}; "
+                "GET it again and reapply your change"
+            )

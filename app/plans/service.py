@@ -1,0 +1,96 @@
+"""Plans by content hash: the plan the operator previewed is the plan the drive runs.
+
+Plans are kept in a small LRU cache keyed by ``plan_id`` (the hash of mission
+and robot). An evicted plan can be planned again from its mission and gives
+the same id and arrays, because planning is deterministic.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from typing import Any
+
+import numpy as np
+
+from app.errors import AppError, NotFoundError
+from cdpr_core import Mission, Plan, RobotConfig, plan_mission
+
+SAMPLE_COLUMNS = (
+    "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
+    "L1_mm", "L2_mm", "L3_mm", "L4_mm", "L2_speed_mm_s", "L3_speed_mm_s",
+    "T2_n", "T3_n", "segment",
+)  # fmt: skip
+
+
+class PlanService:
+    """Plans missions on the installation's robot and remembers the last few plans."""
+
+    def __init__(self, robot: RobotConfig, cache_size: int = 16) -> None:
+        self.robot = robot
+        self._cache: OrderedDict[str, Plan] = OrderedDict()
+        self._size = cache_size
+        self._lock = threading.Lock()
+
+    def plan(self, mission: Mission) -> Plan:
+        """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
+        plan = plan_mission(mission, self.robot)
+        self.remember(plan)
+        return plan
+
+    def remember(self, plan: Plan) -> None:
+        with self._lock:
+            self._cache[plan.plan_id] = plan
+            self._cache.move_to_end(plan.plan_id)
+            while len(self._cache) > self._size:
+                self._cache.popitem(last=False)
+
+    def get(self, plan_id: str) -> Plan:
+        with self._lock:
+            plan = self._cache.get(plan_id)
+            if plan is not None:
+                self._cache.move_to_end(plan_id)
+        if plan is None:
+            raise NotFoundError(
+                f"no plan with id '{plan_id}' is held (plans are kept for the last "
+                f"{self._size} missions planned): POST /api/v1/plans to plan it again"
+            )
+        return plan
+
+
+def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:
+    """Columns of every k-th sample (k = control rate / rate_hz), always with the last one."""
+    if not np.isfinite(rate_hz) or rate_hz <= 0 or rate_hz > plan.control_rate_hz:
+        raise AppError(
+            f"rate_hz must be above 0 and at most the control rate {plan.control_rate_hz:g} Hz",
+            status_override=422,
+            field="rate_hz",
+        )
+    step = max(1, round(plan.control_rate_hz / rate_hz))
+    idx = np.arange(0, plan.t_s.size, step)
+    if idx[-1] != plan.t_s.size - 1:
+        idx = np.append(idx, plan.t_s.size - 1)
+    columns = [
+        plan.t_s[idx],
+        plan.position_mm[idx, 0], plan.position_mm[idx, 1],
+        plan.velocity_mm_s[idx, 0], plan.velocity_mm_s[idx, 1],
+        *(plan.cable_length_mm[idx, i] for i in range(4)),
+        plan.cable_speed_mm_s[idx, 1], plan.cable_speed_mm_s[idx, 2],
+        plan.tension_n[idx, 0], plan.tension_n[idx, 1],
+        plan.segment_index[idx],
+    ]  # fmt: skip
+    return {
+        "plan_id": plan.plan_id,
+        "rate_hz": plan.control_rate_hz / step,
+        "n_samples": int(idx.size),
+        "columns": list(SAMPLE_COLUMNS),
+        "data": {name: col.tolist() for name, col in zip(SAMPLE_COLUMNS, columns, strict=True)},
+    }
+
+
+def samples_csv(samples: dict[str, Any]) -> str:
+    names = samples["columns"]
+    cols = [samples["data"][n] for n in names]
+    lines = [",".join(names)]
+    lines += [",".join(repr(v) for v in row) for row in zip(*cols, strict=True)]
+    return "\n".join(lines) + "\n"

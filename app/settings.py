@@ -1,0 +1,47 @@
+"""Settings from the environment (prefix ``CDPR_``), with an embedded default for ``make run``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+Role = Literal["viewer", "operator"]
+
+
+class Settings(BaseSettings):
+    """Everything the console needs to start; every field is ``CDPR_<NAME>`` in the environment."""
+
+    model_config = SettingsConfigDict(env_prefix="CDPR_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="Interface the HTTP server listens on")
+    port: int = Field(8000, ge=0, le=65535, description="HTTP port")
+    viser_port: int = Field(
+        8081, ge=0, le=65535, description="3D scene port (loopback only; 0 picks a free one)"
+    )
+    data_dir: Path = Field(Path("data"), description="Run database and token file")
+    missions_dir: Path = Field(Path("missions"), description="Mission files and robot.json")
+    robot_file: Path | None = Field(
+        None, description="Robot file (default: missions_dir/robot.json)"
+    )
+    api_tokens: dict[str, Role] = Field(
+        default_factory=dict,
+        description='JSON object from token to role, e.g. {"s3cret": "operator"}; empty: one '
+        "operator token is generated into data_dir/api_token",
+    )
+    clock: Literal["realtime", "simulated"] = Field(
+        "realtime", description="'simulated' runs the drive as fast as the CPU allows (tests)"
+    )
+    max_body_bytes: int = Field(2_000_000, gt=0, description="Largest request body accepted")
+    plan_cache_size: int = Field(16, ge=1, le=1000, description="Plans kept for GET and dispatch")
+    enable_scene: bool = Field(True, description="Start the viser 3D scene")
+
+    @property
+    def robot_path(self) -> Path:
+        return self.robot_file or self.missions_dir / "robot.json"
+
+    @property
+    def database_path(self) -> Path:
+        return self.data_dir / "runs.sqlite3"

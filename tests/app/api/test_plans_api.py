@@ -1,0 +1,69 @@
+"""Plans over REST: content-hash ids, summaries, violations in words, samples as JSON and CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+from fastapi.testclient import TestClient
+
+from .conftest import OPERATOR, ROOT, VIEWER
+
+PAPER = json.loads((ROOT / "missions" / "paper_example.json").read_text())
+
+
+def test_plan_by_name_and_inline_give_the_same_id(client: TestClient) -> None:
+    by_name = client.post("/api/v1/plans", json={"mission_name": "paper_example"}, headers=OPERATOR)
+    inline = client.post("/api/v1/plans", json={"mission": PAPER}, headers=OPERATOR)
+    assert by_name.status_code == inline.status_code == 201
+    assert by_name.json()["plan_id"] == inline.json()["plan_id"]
+    body = by_name.json()
+    assert abs(body["duration_s"] - 38.658) < 1e-9
+    assert len(body["segments"]) == 5 and body["warnings"] == []
+    assert body["summary"]["lowest_tension_margin_n"] > 0
+    assert client.get(f"/api/v1/plans/{body['plan_id']}", headers=VIEWER).json() == body
+
+
+def test_infeasible_mission_gets_422_with_every_violation(client: TestClient) -> None:
+    mission = {**PAPER, "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 100}}
+    r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
+    assert r.status_code == 422
+    assert r.headers["content-type"] == "application/problem+json"
+    violations = r.json()["violations"]
+    # 2 v^2 / D exceeds 100 mm/s^2 on the 750 mm and 600 mm segments only (800 mm gives 100).
+    assert {v["segment"] for v in violations if v["quantity"] == "profile_accel"} == {2, 4}
+    assert all(v["message"].startswith("segment ") for v in violations)
+
+
+def test_plan_request_needs_exactly_one_source(client: TestClient) -> None:
+    both = client.post(
+        "/api/v1/plans", json={"mission": PAPER, "mission_name": "paper_example"}, headers=OPERATOR
+    )
+    neither = client.post("/api/v1/plans", json={}, headers=OPERATOR)
+    for r in (both, neither):
+        assert r.status_code == 422 and "exactly one" in r.json()["detail"]
+    missing = client.post("/api/v1/plans", json={"mission_name": "nope"}, headers=OPERATOR)
+    assert missing.status_code == 404
+
+
+def test_unknown_plan_is_404_in_words(client: TestClient) -> None:
+    r = client.get("/api/v1/plans/0123456789abcdef", headers=VIEWER)
+    assert r.status_code == 404 and "POST /api/v1/plans" in r.json()["detail"]
+
+
+def test_samples_decimate_and_come_as_csv(client: TestClient) -> None:
+    plan_id = client.post("/api/v1/plans", json={"mission": PAPER}, headers=OPERATOR).json()[
+        "plan_id"
+    ]
+    js = client.get(f"/api/v1/plans/{plan_id}/samples?rate_hz=10", headers=VIEWER).json()
+    assert js["rate_hz"] == 10 and js["n_samples"] == 388  # every 100th of 38,659, plus the last
+    assert js["data"]["t_s"][-1] == 38.658
+    text = client.get(
+        f"/api/v1/plans/{plan_id}/samples?rate_hz=10", headers={**VIEWER, "Accept": "text/csv"}
+    )
+    assert text.headers["content-type"].startswith("text/csv")
+    rows = list(csv.DictReader(io.StringIO(text.text)))
+    assert len(rows) == 388 and float(rows[0]["x_mm"]) == 200.0
+    too_fast = client.get(f"/api/v1/plans/{plan_id}/samples?rate_hz=5000", headers=VIEWER)
+    assert too_fast.status_code == 422 and "control rate" in too_fast.json()["detail"]

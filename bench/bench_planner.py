@@ -25,6 +25,7 @@ from cdpr_core import (
     driven_tensions_n,
     plan_mission,
 )
+from cdpr_core.allocator import tune_allocator
 from cdpr_core.robot import GRAVITY_MM_S2
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -139,6 +140,8 @@ def main() -> None:
     walk = random_walk_mission(1000)
     paper_plan = plan_mission(paper, robot)
     walk_plan = plan_mission(walk, robot)
+    default_ms = median_ms(lambda: plan_mission(paper, robot), repeats=31)
+    tuned = tune_allocator()  # what the console process does at start (cdpr_core/allocator.py)
     paper_ms = median_ms(lambda: plan_mission(paper, robot), repeats=31)
     walk_ms = median_ms(lambda: plan_mission(walk, robot), repeats=7)
     loop_ms = median_ms(lambda: plain_loop_plan(paper, robot), repeats=3)
@@ -146,7 +149,9 @@ def main() -> None:
     per_sample_engine_loop(paper, robot)
     naive_ms = (time.perf_counter() - start) * 1000
     print(f"{'mission':<34}{'samples':>10}{'median ms':>12}")
-    print(f"{'paper example, 1 kHz (numpy)':<34}{paper_plan.t_s.size:>10}{paper_ms:>12.2f}")
+    print(f"{'paper, 1 kHz, default allocator':<34}{paper_plan.t_s.size:>10}{default_ms:>12.2f}")
+    label = "paper, 1 kHz, tuned allocator" if tuned else "paper, 1 kHz (allocator not tunable)"
+    print(f"{label:<34}{paper_plan.t_s.size:>10}{paper_ms:>12.2f}")
     print(f"{'1,000-waypoint walk, 1 kHz':<34}{walk_plan.t_s.size:>10}{walk_ms:>12.2f}")
     print(f"{'paper example, plain Python loop':<34}{paper_plan.t_s.size:>10}{loop_ms:>12.2f}")
     print(f"{'paper, engine called per sample':<34}{paper_plan.t_s.size:>10}{naive_ms:>12.2f}")

@@ -24,58 +24,72 @@ Array = NDArray[np.float64]
 class _Check:
     quantity: str  # machine name, e.g. "T3_min"
     words: str  # e.g. "T3"
-    values: Array  # (N,)
+    raw: Array  # (N,) signed values
     limit: float
     bound: Literal["min", "max"]
     unit: str
+    absolute: bool = False  # the limit is on |raw|
+
+    def passes(self) -> bool:
+        """Reductions only, no temporaries: the common case of a feasible plan stays cheap.
+
+        Comparisons are written so that NaN fails them.
+        """
+        tol = 1e-9 * max(abs(self.limit), 1.0)
+        if self.bound == "min":
+            return bool(self.raw.min() >= self.limit - tol)
+        high = bool(self.raw.max() <= self.limit + tol)
+        return high and (not self.absolute or bool(self.raw.min() >= -self.limit - tol))
+
+    def values(self) -> Array:
+        return np.abs(self.raw) if self.absolute else self.raw
+
+
+def _edge_distance(plan: Plan) -> Array:
+    robot, p = plan.robot, plan.position_mm
+    return np.minimum(
+        np.minimum(p[:, 0], robot.frame_width_mm - p[:, 0]),
+        np.minimum(p[:, 1], robot.frame_height_mm - p[:, 1]),
+    )
+
+
+def _inside_margin(plan: Plan) -> bool:
+    robot, p, m = plan.robot, plan.position_mm, plan.robot.edge_margin_mm
+    x, y = p[:, 0], p[:, 1]
+    return bool(
+        x.min() >= m
+        and x.max() <= robot.frame_width_mm - m
+        and y.min() >= m
+        and y.max() <= robot.frame_height_mm - m
+    )
 
 
 def _sample_checks(plan: Plan) -> list[_Check]:
     robot = plan.robot
-    p = plan.position_mm
-    edge = np.minimum(
-        np.minimum(p[:, 0], robot.frame_width_mm - p[:, 0]),
-        np.minimum(p[:, 1], robot.frame_height_mm - p[:, 1]),
-    )
     speed, accel, tension = plan.cable_speed_mm_s, plan.cable_accel_mm_s2, plan.tension_n
-    checks = [
-        _Check("edge_margin", "distance to the frame edge", edge, robot.edge_margin_mm, "min", "mm")
-    ]
+    checks = []
+    if not _inside_margin(plan):
+        checks.append(
+            _Check("edge_margin", "distance to the frame edge", _edge_distance(plan),
+                   robot.edge_margin_mm, "min", "mm")
+        )  # fmt: skip
     for col, name in ((0, "T2"), (1, "T3")):
         checks.append(_Check(f"{name}_min", name, tension[:, col], robot.tension_min_n, "min", "N"))
         checks.append(_Check(f"{name}_max", name, tension[:, col], robot.tension_max_n, "max", "N"))
     for col, name in ((1, "L2"), (2, "L3")):
         checks.append(
-            _Check(
-                f"{name}_speed",
-                f"{name} cable speed",
-                np.abs(speed[:, col]),
-                robot.cable_speed_max_mm_s,
-                "max",
-                "mm/s",
-            )
-        )
+            _Check(f"{name}_speed", f"{name} cable speed", speed[:, col],
+                   robot.cable_speed_max_mm_s, "max", "mm/s", absolute=True)
+        )  # fmt: skip
         checks.append(
-            _Check(
-                f"{name}_accel",
-                f"{name} cable acceleration",
-                np.abs(accel[:, col]),
-                robot.cable_accel_max_mm_s2,
-                "max",
-                "mm/s^2",
-            )
-        )
+            _Check(f"{name}_accel", f"{name} cable acceleration", accel[:, col],
+                   robot.cable_accel_max_mm_s2, "max", "mm/s^2", absolute=True)
+        )  # fmt: skip
     for col, name in ((0, "L1"), (3, "L4")):
         checks.append(
-            _Check(
-                f"{name}_speed",
-                f"{name} sensor cable speed",
-                np.abs(speed[:, col]),
-                robot.sensor_speed_max_mm_s,
-                "max",
-                "mm/s",
-            )
-        )
+            _Check(f"{name}_speed", f"{name} sensor cable speed", speed[:, col],
+                   robot.sensor_speed_max_mm_s, "max", "mm/s", absolute=True)
+        )  # fmt: skip
     return checks
 
 
@@ -84,16 +98,19 @@ def _where(plan: Plan, segment: int) -> str:
 
 
 def _runs(plan: Plan, check: _Check) -> list[Violation]:
+    if check.passes():
+        return []
     tol = 1e-9 * max(abs(check.limit), 1.0)
-    # Negated comparisons so that NaN counts as bad; the excess is computed only if needed.
+    values = check.values()
+    # Negated comparisons so that NaN counts as bad.
     if check.bound == "max":
-        idx = np.flatnonzero(~(check.values <= check.limit + tol))
+        idx = np.flatnonzero(~(values <= check.limit + tol))
     else:
-        idx = np.flatnonzero(~(check.values >= check.limit - tol))
+        idx = np.flatnonzero(~(values >= check.limit - tol))
     if idx.size == 0:
         return []
-    over = check.values - check.limit if check.bound == "max" else check.limit - check.values
-    excess = np.where(np.isnan(check.values), np.inf, over)
+    over = values - check.limit if check.bound == "max" else check.limit - values
+    excess = np.where(np.isnan(values), np.inf, over)
     seg = plan.segment_index[idx]
     breaks = np.flatnonzero((np.diff(idx) > 1) | (np.diff(seg) != 0)) + 1
     starts = np.concatenate([[0], breaks])
@@ -104,7 +121,7 @@ def _runs(plan: Plan, check: _Check) -> list[Violation]:
     ):  # one pass per run, not per sample
         run = idx[a:b]
         worst = int(run[np.argmax(excess[run])])
-        value = float(check.values[worst])
+        value = float(values[worst])
         t, (x, y) = float(plan.t_s[worst]), plan.position_mm[worst]
         segment = int(plan.segment_index[worst])
         side = "above the" if check.bound == "max" else "below the"

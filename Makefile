@@ -32,5 +32,11 @@ test: lint typecheck unit
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
 
+# The profile kinds beside toppra and ruckig (the bench extra); prints docs/profiles.md's table.
+.PHONY: bench-profiles
+bench-profiles: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python bench/bench_profiles.py
+
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis

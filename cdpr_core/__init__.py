@@ -14,6 +14,7 @@ from cdpr_core.errors import (
     PlanningError,
     Violation,
 )
+from cdpr_core.jerk_limited import SCurve, s_curve
 from cdpr_core.kinematics import (
     AmbiguousPoseWarning,
     cable_accels_mm_s2,
@@ -35,6 +36,7 @@ from cdpr_core.statics import (
     tension_margin_n,
     workspace_map,
 )
+from cdpr_core.topp import TimeOptimalProfile, time_optimal, time_optimal_profiles
 
 __all__ = [
     "GRAVITY_MM_S2",
@@ -52,7 +54,9 @@ __all__ = [
     "Profile",
     "ProfileSpec",
     "RobotConfig",
+    "SCurve",
     "Segment",
+    "TimeOptimalProfile",
     "Trapezoid",
     "Violation",
     "Waypoint",
@@ -69,7 +73,10 @@ __all__ = [
     "plan_id_for",
     "plan_mission",
     "pose_problems",
+    "s_curve",
     "tension_margin_n",
+    "time_optimal",
+    "time_optimal_profiles",
     "trapezoid",
     "workspace_map",
 ]

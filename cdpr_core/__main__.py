@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from cdpr_core.errors import CdprError, PlanningError
 from cdpr_core.mission import Mission
@@ -13,14 +14,27 @@ from cdpr_core.planner import Plan, plan_mission
 from cdpr_core.robot import RobotConfig
 
 DEFAULT_ROBOT = Path("missions/robot.json")
+_LIMITS = (
+    ("v_max_mm_s", "v_max", "mm/s"),
+    ("a_max_mm_s2", "a_max", "mm/s^2"),
+    ("j_max_mm_s3", "j_max", "mm/s^3"),
+)
+
+
+def _profile_words(profile: dict[str, Any]) -> str:
+    """The kind and the limits that are set, e.g. 'trapezoid, v_max 200 mm/s, a_max 400 mm/s^2'."""
+    parts = [profile["kind"]]
+    parts += [f"{name} {profile[key]:g} {unit}" for key, name, unit in _LIMITS if profile.get(key)]
+    if profile["kind"] == "time_optimal":
+        parts.append("cable and tension limits from the robot")
+    return ", ".join(parts)
 
 
 def _table(plan: Plan) -> str:
     s = plan.summary()
     lines = [
         f"mission      {s['mission_name']}  (plan {s['plan_id']})",
-        f"profile      {s['profile']['kind']}, v_max {s['profile']['v_max_mm_s']:g} mm/s, "
-        f"a_max {s['profile']['a_max_mm_s2']:g} mm/s^2, {s['control_rate_hz']:g} Hz",
+        f"profile      {_profile_words(s['profile'])}, {s['control_rate_hz']:g} Hz",
         f"duration     {s['duration_s']:.3f} s over {s['n_segments']} segments, "
         f"{s['path_length_mm']:.1f} mm, {s['n_samples']} samples",
         f"cable speed  L2 {s['peak_cable_speed_mm_s']['L2']:.1f}, "
@@ -39,6 +53,8 @@ def _table(plan: Plan) -> str:
             f"-> ({seg.end_mm[0]:6.0f}, {seg.end_mm[1]:6.0f})  {seg.length_mm:10.1f}  "
             f"{seg.duration_s:6.3f}  {seg.peak_speed_mm_s:9.1f}"
         )
+    for seg in plan.segments:  # time-optimal and s-curve profiles say what limits them
+        lines += [f" {seg.index + 1:>3}  {words}" for words in seg.limited_by]
     lines += [f"warning: {w}" for w in plan.warnings]
     return "\n".join(lines)
 

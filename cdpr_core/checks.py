@@ -160,9 +160,9 @@ def _runs(plan: Plan, check: _Check) -> list[Violation]:
 def _profile_accel(plan: Plan, segment_accel_mm_s2: Array) -> list[Violation]:
     """The equal-thirds acceleration 2 v^2 / D is set by the segment, so check it per segment."""
     profile = plan.mission.profile
-    if profile.kind != "equal_thirds":
-        return []
     limit = profile.a_max_mm_s2
+    if profile.kind != "equal_thirds" or limit is None:  # ProfileSpec requires it there
+        return []
     out = []
     for i in np.flatnonzero(segment_accel_mm_s2 > limit * (1 + 1e-9)).tolist():
         seg = plan.segments[i]

@@ -11,16 +11,23 @@ Example (``missions/paper_example.json``)::
 from __future__ import annotations
 
 import os
-from typing import Literal
+from typing import Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from cdpr_core._files import atomic_write_text, read_model
 from cdpr_core.robot import RobotConfig
 
 SCHEMA_VERSION = 1
 MAX_WAYPOINTS = 10_000
-PROFILE_KINDS = ("trapezoid", "equal_thirds")
+PROFILE_KINDS = ("trapezoid", "equal_thirds", "s_curve", "time_optimal")
+# The limits each kind cannot do without; time_optimal takes its limits from the robot.
+_NEEDED_LIMITS = {
+    "trapezoid": ("v_max_mm_s", "a_max_mm_s2"),
+    "equal_thirds": ("v_max_mm_s", "a_max_mm_s2"),
+    "s_curve": ("v_max_mm_s", "a_max_mm_s2", "j_max_mm_s3"),
+    "time_optimal": (),
+}
 
 _STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -39,15 +46,42 @@ class Waypoint(BaseModel):
 
 
 class ProfileSpec(BaseModel):
-    """Speed profile of every segment, with the platform's Cartesian limits."""
+    """Speed profile of every segment, with the platform's Cartesian limits.
+
+    'trapezoid' and 'equal_thirds' need v_max and a_max, 's_curve' also j_max.
+    'time_optimal' takes the winch, sensor and tension limits from the robot;
+    v_max and a_max, when given, limit the platform as well.
+    """
 
     model_config = _STRICT
 
-    kind: Literal["trapezoid", "equal_thirds"] = Field(
-        description="'trapezoid' (time-optimal for v_max, a_max) or 'equal_thirds' (the paper's)"
+    kind: Literal["trapezoid", "equal_thirds", "s_curve", "time_optimal"] = Field(
+        description="'trapezoid' (time-optimal for v_max, a_max), 'equal_thirds' (the paper's), "
+        "'s_curve' (jerk-limited, time-optimal for v_max, a_max, j_max) or 'time_optimal' "
+        "(fastest within the robot's cable and tension limits)"
     )
-    v_max_mm_s: float = Field(gt=0, le=10_000, description="Platform speed limit, mm/s")
-    a_max_mm_s2: float = Field(gt=0, le=100_000, description="Platform acceleration limit, mm/s^2")
+    v_max_mm_s: float | None = Field(
+        None, gt=0, le=10_000, description="Platform speed limit, mm/s (optional for time_optimal)"
+    )
+    a_max_mm_s2: float | None = Field(
+        None,
+        gt=0,
+        le=100_000,
+        description="Platform acceleration limit, mm/s^2 (optional for time_optimal)",
+    )
+    j_max_mm_s3: float | None = Field(
+        None, gt=0, le=10_000_000, description="Platform jerk limit, mm/s^3 (s_curve only)"
+    )
+
+    @model_validator(mode="after")
+    def _limits_fit_the_kind(self) -> Self:
+        missing = [name for name in _NEEDED_LIMITS[self.kind] if getattr(self, name) is None]
+        if missing:
+            verb = "is" if len(missing) == 1 else "are"
+            raise ValueError(f"{' and '.join(missing)} {verb} required for the {self.kind} profile")
+        if self.j_max_mm_s3 is not None and self.kind != "s_curve":
+            raise ValueError(f"j_max_mm_s3 applies to the s_curve profile only, not {self.kind}")
+        return self
 
 
 class Mission(BaseModel):

@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cdpr_core.checks import check_plan
-from cdpr_core.errors import PlanningError, Violation
+from cdpr_core.errors import InputError, PlanningError, Violation
+from cdpr_core.jerk_limited import build_s_curve
 from cdpr_core.kinematics import cable_state
 from cdpr_core.mission import Mission, ProfileSpec, Waypoint
 from cdpr_core.profiles import (
@@ -36,6 +37,7 @@ from cdpr_core.profiles import (
 )
 from cdpr_core.robot import RobotConfig
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
+from cdpr_core.topp import build_time_optimal
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -43,7 +45,10 @@ IntArray = NDArray[np.int64]
 # Profile kinds without a closed-form trapezoid: each builds one Profile per segment
 # from the spec, the robot and the segments' start and end points, shapes (K, 2).
 ProfileBuilder = Callable[[ProfileSpec, RobotConfig, Array, Array], list[Profile]]
-GENERIC_PROFILES: dict[str, ProfileBuilder] = {}
+GENERIC_PROFILES: dict[str, ProfileBuilder] = {
+    "s_curve": build_s_curve,
+    "time_optimal": build_time_optimal,
+}
 
 # Part of every plan_id: a planner that samples differently makes different ids.
 PLANNER_VERSION = "1"
@@ -63,6 +68,7 @@ class Segment:
     accel_mm_s2: float
     first_sample: int
     last_sample: int
+    limited_by: tuple[str, ...] = ()  # which limit binds when, if the profile says
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -74,6 +80,7 @@ class Segment:
             "duration_s": self.duration_s,
             "peak_speed_mm_s": self.peak_speed_mm_s,
             "accel_mm_s2": self.accel_mm_s2,
+            "limited_by": list(self.limited_by),
         }
 
 
@@ -212,6 +219,13 @@ def _choose_robot(mission: Mission, robot: RobotConfig | None) -> tuple[RobotCon
     return robot, []
 
 
+def _limited_by(shape: Profile, duration_s: float) -> tuple[str, ...]:
+    """Which limit binds when, from a profile that can say (``limited_by_for``), at its
+    stretched duration; empty for profiles that cannot."""
+    describe = getattr(shape, "limited_by_for", None)
+    return tuple(describe(duration_s)) if callable(describe) else ()
+
+
 def plan_mission(
     mission: Mission, robot: RobotConfig | None = None, *, raise_on_violation: bool = True
 ) -> Plan:
@@ -236,10 +250,13 @@ def plan_mission(
     profile = mission.profile
     generic = GENERIC_PROFILES.get(profile.kind)
     if generic is None:  # the trapezoid kinds: closed form, evaluated for all segments at once
+        v_max, a_max = profile.v_max_mm_s, profile.a_max_mm_s2
+        if v_max is None or a_max is None:  # ProfileSpec refuses this already
+            raise InputError(f"v_max_mm_s and a_max_mm_s2 are needed for {profile.kind}", "profile")
         if profile.kind == "equal_thirds":
-            cruise, accel = equal_thirds_params(length, profile.v_max_mm_s)
+            cruise, accel = equal_thirds_params(length, v_max)
         else:
-            cruise, accel = trapezoid_params(length, profile.v_max_mm_s, profile.a_max_mm_s2)
+            cruise, accel = trapezoid_params(length, v_max, a_max)
         nominal_s = length / cruise + cruise / accel
         shapes: list[Profile] = []
     else:
@@ -334,6 +351,7 @@ def plan_mission(
             accel_mm_s2=float(peak_accel[i]),
             first_sample=int(block_end[2 * i]),
             last_sample=int(seg_last[i]),
+            limited_by=_limited_by(shapes[i], float(duration[i])) if shapes else (),
         )
         for i in range(n_seg)
     ]

@@ -98,7 +98,8 @@ def test_mission_round_trips_and_absent_version_means_current(tmp_path: Path) ->
         ),
         (
             _mission_dict(profile={"kind": "zigzag", "v_max_mm_s": 1, "a_max_mm_s2": 1}),
-            "profile.kind: Input should be 'trapezoid' or 'equal_thirds'",
+            "profile.kind: Input should be 'trapezoid', 'equal_thirds', "
+            "'s_curve' or 'time_optimal'",
         ),
         (
             _mission_dict(profile={"kind": "trapezoid", "v_max_mm_s": 0, "a_max_mm_s2": 1}),

@@ -22,4 +22,5 @@ class Services:
     runs: Any = None  # app.runs.store.RunStore
     drive: Any = None  # app.drive.protocol.Drive (the simulator here)
     dispatcher: Any = None  # app.runs.dispatcher.Dispatcher
+    idempotency: Any = None  # app.idempotency.IdempotencyStore
     scene: Any = None  # app.scene (the viser scene), when enabled

@@ -140,3 +140,25 @@ class FaultIn(BaseModel):
 class Health(BaseModel):
     status: Literal["ok"] = "ok"
     version: str = Field(description="Console version")
+
+
+class RunOut(BaseModel):
+    """A run of a plan on the drive."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    run_id: str = Field(description="Run identifier")
+    plan_id: str = Field(description="The plan it runs (content hash of mission and robot)")
+    mission_name: str = Field(description="Name of the mission")
+    state: Literal["queued", "running", "paused", "completed", "aborted", "faulted", "interrupted"]
+    progress: float = Field(description="Fraction of the plan's samples done, 0..1")
+    created_at: str | None = Field(None, description="ISO 8601 UTC")
+    started_at: str | None = Field(None, description="ISO 8601 UTC")
+    ended_at: str | None = Field(None, description="ISO 8601 UTC")
+    reason: str | None = Field(None, description="Why it ended or changed state, in words")
+
+
+class RunList(BaseModel):
+    runs: list[RunOut] = Field(description="Newest first")
+    limit: int
+    offset: int

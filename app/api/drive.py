@@ -1,0 +1,68 @@
+"""The drive: its state, power and homing, the emergency stop, and simulator fault injection."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, status
+
+from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.schemas import FaultIn, Problem
+
+router = APIRouter(tags=["drive"])
+ERRORS = {code: {"model": Problem} for code in (401, 403, 409, 422)}
+
+
+def _telemetry(services: Any) -> dict[str, Any]:
+    data: dict[str, Any] = services.drive.telemetry().to_dict()
+    return data
+
+
+@router.post(
+    "/estop",
+    status_code=status.HTTP_202_ACCEPTED,
+    summary="Emergency stop: accepted in every state, from any authenticated client",
+    responses=ERRORS,
+)
+def emergency_stop(services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    # Deliberately open to the viewer role: whoever can see the robot may stop it.
+    services.dispatcher.emergency_stop()
+    return {"accepted": True, "drive": _telemetry(services)}
+
+
+@router.get("/drive", summary="Drive state, position, cable lengths, tensions", responses=ERRORS)
+def drive_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    return _telemetry(services)
+
+
+@router.post("/drive/enable", summary="Power the winches (switch on, enable operation)",
+             responses=ERRORS)  # fmt: skip
+def enable(services: ServicesDep, _: Operator) -> dict[str, Any]:
+    services.drive.enable()
+    return _telemetry(services)
+
+
+@router.post("/drive/disable", summary="Remove power (brakes hold)", responses=ERRORS)
+def disable(services: ServicesDep, _: Operator) -> dict[str, Any]:
+    services.drive.disable()
+    return _telemetry(services)
+
+
+@router.post("/drive/home", summary="Set the measured lengths to the home pose's",
+             responses=ERRORS)  # fmt: skip
+def home(services: ServicesDep, _: Operator) -> dict[str, Any]:
+    services.drive.home()
+    return _telemetry(services)
+
+
+@router.post("/drive/reset", summary="Fault reset (then enable and home again)", responses=ERRORS)
+def reset(services: ServicesDep, _: Operator) -> dict[str, Any]:
+    services.drive.fault_reset()
+    return _telemetry(services)
+
+
+@router.post("/drive/sim/faults", summary="Inject a fault into the simulated drive",
+             responses=ERRORS)  # fmt: skip
+def inject_fault(body: FaultIn, services: ServicesDep, _: Operator) -> dict[str, Any]:
+    services.drive.inject_fault(body.kind)
+    return _telemetry(services)

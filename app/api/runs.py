@@ -1,0 +1,107 @@
+"""Runs: dispatch a previewed plan, follow it, pause, resume, abort, read its record."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, Path, Query, Response, status
+
+from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.schemas import Problem, RunCreate, RunList, RunOut
+from app.idempotency import IdempotencyStore
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
+RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
+
+
+def _out(run: Any) -> RunOut:
+    return RunOut.model_validate(run.to_dict())
+
+
+@router.post(
+    "",
+    response_model=RunOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    summary="Dispatch a plan; a retry with the same Idempotency-Key returns the same run",
+    responses=ERRORS,
+)
+def create_run(
+    body: RunCreate,
+    services: ServicesDep,
+    _: Operator,
+    response: Response,
+    idempotency_key: Annotated[
+        str | None, Header(description="Any unique string; retries reuse it", max_length=200)
+    ] = None,
+) -> RunOut:
+    store: IdempotencyStore = services.idempotency
+    fingerprint = f"{body.plan_id}|{body.move_to_start}"
+    with store.lock:
+        if idempotency_key is not None:
+            key = store.check_key(idempotency_key)
+            existing = store.find(key, fingerprint)
+            if existing is not None:
+                response.headers["Location"] = f"/api/v1/runs/{existing}"
+                return _out(services.dispatcher.get_run(existing))
+        plan = services.plans.get(body.plan_id)
+        run = services.dispatcher.dispatch(plan, move_to_start=body.move_to_start)
+        if idempotency_key is not None:
+            store.save(idempotency_key, fingerprint, run.run_id)
+    response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
+    return _out(run)
+
+
+@router.get("", response_model=RunList, summary="Runs, newest first", responses=ERRORS)
+def list_runs(
+    services: ServicesDep,
+    _: Viewer,
+    limit: Annotated[int, Query(ge=1, le=200, description="Page size")] = 20,
+    offset: Annotated[int, Query(ge=0, le=1_000_000, description="Runs to skip")] = 0,
+) -> RunList:
+    runs = services.dispatcher.list_runs(limit, offset)
+    return RunList(runs=[_out(r) for r in runs], limit=limit, offset=offset)
+
+
+@router.get("/{run_id}", response_model=RunOut, summary="One run", responses=ERRORS)
+def get_run(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> RunOut:
+    return _out(services.dispatcher.get_run(run_id))
+
+
+@router.post("/{run_id}/pause", response_model=RunOut, summary="Decelerate along the path and hold",
+             responses=ERRORS)  # fmt: skip
+def pause_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
+    return _out(services.dispatcher.pause(run_id))
+
+
+@router.post("/{run_id}/resume", response_model=RunOut, summary="Continue a paused run",
+             responses=ERRORS)  # fmt: skip
+def resume_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
+    return _out(services.dispatcher.resume(run_id))
+
+
+@router.post("/{run_id}/abort", response_model=RunOut,
+             summary="Stop along the path at the maximum deceleration and disable the drive",
+             responses=ERRORS)  # fmt: skip
+def abort_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
+    return _out(services.dispatcher.abort(run_id))
+
+
+@router.get("/{run_id}/events", summary="State changes, faults and captures, in order",
+            responses=ERRORS)  # fmt: skip
+def run_events(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    return {"run_id": run_id, "events": services.dispatcher.events(run_id)}
+
+
+@router.get("/{run_id}/report",
+            summary="Inspection report: per defect the target, reached position, error, time",
+            responses=ERRORS)  # fmt: skip
+def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    report: dict[str, Any] = services.dispatcher.report(run_id)
+    return report
+
+
+@router.get("/{run_id}/telemetry", summary="Measured samples of the run, decimated to ~50 Hz",
+            responses=ERRORS)  # fmt: skip
+def run_telemetry(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    return {"run_id": run_id, "samples": services.dispatcher.telemetry(run_id)}

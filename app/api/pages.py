@@ -1,0 +1,235 @@
+"""The operator's page: ``/`` (plain HTML/JS/CSS from static/), the login cookie, and the
+3D scene under ``/scene/``.
+
+The scene is viser's prebuilt client page, served here; it opens its WebSocket on its own
+URL (``ws://<host>/scene``), which this router proxies to viser's loopback-only port,
+passing the ``viser-v<version>`` subprotocol through. The operator opens one port.
+
+Authentication: ``POST /login`` checks a token and sets it as the ``cdpr_token`` cookie
+(http-only, SameSite=Strict, Secure off loopback), which the REST API and the scene accept.
+The scene (page and WebSocket) needs the operator role: its panel moves the robot.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import re
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+from fastapi import APIRouter, Request, Response, WebSocket
+from fastapi.responses import FileResponse, JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed, InvalidHandshake
+
+from app.api.deps import Operator, ServicesDep, Viewer
+from app.auth import UnauthorizedError
+from app.errors import ForbiddenError, NotFoundError
+from app.services import Services
+
+router = APIRouter(tags=["console page"])
+
+STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+COOKIE = "cdpr_token"
+COOKIE_MAX_AGE_S = 12 * 3600
+LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
+STATIC_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}\.(html|js|css|svg|png|ico)$")
+MEDIA_TYPES = {
+    "html": "text/html; charset=utf-8",
+    "js": "text/javascript; charset=utf-8",
+    "css": "text/css; charset=utf-8",
+    "svg": "image/svg+xml",
+    "png": "image/png",
+    "ico": "image/x-icon",
+}
+PAGE_HEADERS = {
+    "Content-Security-Policy": (
+        "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
+        "frame-src 'self'; connect-src 'self'; frame-ancestors 'none'; form-action 'self'"
+    ),
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-cache",
+}
+SCENE_HEADERS = {
+    "X-Frame-Options": "SAMEORIGIN",  # only the console's own page may embed the scene
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-cache",
+}
+UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
+
+
+class LoginIn(BaseModel):
+    """A token from CDPR_API_TOKENS or data/api_token."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    token: str = Field(min_length=1, max_length=200, description="The API token")
+
+
+class SessionOut(BaseModel):
+    role: str = Field(description="'viewer' or 'operator'")
+
+
+def _is_loopback(host: str | None) -> bool:
+    return (host or "").strip("[]").lower() in LOOPBACK_HOSTS
+
+
+@router.get("/", include_in_schema=False)
+def console_page() -> FileResponse:
+    return FileResponse(STATIC_DIR / "index.html", headers=PAGE_HEADERS)
+
+
+@router.get("/static/{name}", include_in_schema=False)
+def static_file(name: str) -> FileResponse:
+    path = STATIC_DIR / name
+    if not STATIC_NAME.fullmatch(name) or not path.is_file():
+        raise NotFoundError(f"no file '{name}' in the console's static folder")
+    media = MEDIA_TYPES[name.rsplit(".", 1)[1]]
+    return FileResponse(path, media_type=media, headers=PAGE_HEADERS)
+
+
+@router.post("/login", response_model=SessionOut, summary="Token -> http-only session cookie")
+def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONResponse:
+    role = services.tokens.role_of(body.token)
+    if role is None:
+        raise UnauthorizedError("the token is not valid")
+    response = JSONResponse({"role": role})
+    response.set_cookie(
+        COOKIE,
+        body.token,
+        max_age=COOKIE_MAX_AGE_S,
+        path="/",
+        httponly=True,
+        samesite="strict",
+        secure=not _is_loopback(request.url.hostname),
+    )
+    response.headers["Cache-Control"] = "no-store"
+    return response
+
+
+@router.post("/logout", status_code=204, summary="Forget the session cookie")
+def logout(request: Request) -> Response:
+    response = Response(status_code=204)
+    response.delete_cookie(
+        COOKIE,
+        path="/",
+        httponly=True,
+        samesite="strict",
+        secure=not _is_loopback(request.url.hostname),
+    )
+    return response
+
+
+@router.get("/session", response_model=SessionOut, summary="The role of the caller's token")
+def session(role: Viewer) -> SessionOut:
+    return SessionOut(role=role)
+
+
+def _scene(services: Services) -> Any:
+    if services.scene is None:
+        raise NotFoundError("the 3D scene is not running (CDPR_ENABLE_SCENE is off)")
+    return services.scene
+
+
+@router.get("/scene/", include_in_schema=False)
+def scene_page(request: Request, services: ServicesDep, _: Operator) -> Response:
+    scene = _scene(services)
+    gzipped = "gzip" in request.headers.get("accept-encoding", "")
+    headers = dict(SCENE_HEADERS)
+    if gzipped:
+        headers["Content-Encoding"] = "gzip"
+    headers["Vary"] = "Accept-Encoding"
+    return Response(scene.client_html(gzipped), media_type="text/html", headers=headers)
+
+
+@router.get("/scene/state", summary="The scene's shared state: draft, preview, clients")
+def scene_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    state: dict[str, Any] = _scene(services).state()
+    return state
+
+
+def _same_origin(websocket: WebSocket) -> bool:
+    """A browser always sends Origin on a WebSocket; it must be this console's own."""
+    origin = websocket.headers.get("origin")
+    if origin is None:
+        return True  # not a browser (tools, tests): the cookie or token still decides
+    return urlsplit(origin).netloc.lower() == websocket.headers.get("host", "").lower()
+
+
+def _check_operator(websocket: WebSocket, services: Services) -> str | None:
+    """None when the WebSocket may open the scene, else why not."""
+    if not _same_origin(websocket):
+        return "cross-origin WebSocket refused"
+    try:
+        services.tokens.require(websocket.cookies.get(COOKIE), "operator")
+    except (UnauthorizedError, ForbiddenError) as exc:
+        return exc.detail
+    return None
+
+
+@router.websocket("/scene")
+async def scene_socket(websocket: WebSocket) -> None:
+    """Proxy the scene client's WebSocket to viser's loopback port, frame by frame."""
+    services: Services = websocket.app.state.services
+    refusal = _check_operator(websocket, services)
+    offered = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
+    if refusal is None and not offered:
+        refusal = "not a viser client: the viser-v<version> subprotocol is missing"
+    if refusal is None and services.scene is None:
+        refusal = "the 3D scene is not running"
+    if refusal is not None:
+        await websocket.close(code=1008, reason=refusal[:120])
+        return
+    protocol = offered[0]
+    upstream_url = f"ws://127.0.0.1:{services.scene.port}"
+    try:
+        upstream = await connect(
+            upstream_url,
+            subprotocols=[protocol],  # type: ignore[list-item]
+            compression=None,
+            max_size=UPSTREAM_MAX_BYTES,
+            proxy=None,
+            open_timeout=5,
+        )
+    except (OSError, InvalidHandshake, TimeoutError):
+        await websocket.close(code=1011, reason="the 3D scene did not answer")
+        return
+    await websocket.accept(subprotocol=protocol)
+    async with upstream:
+        await _pump(websocket, upstream)
+
+
+async def _pump(websocket: WebSocket, upstream: Any) -> None:
+    async def browser_to_viser() -> None:
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            data = message.get("bytes")
+            await upstream.send(data if data is not None else message.get("text", ""))
+
+    async def viser_to_browser() -> None:
+        async for data in upstream:
+            if isinstance(data, bytes):
+                await websocket.send_bytes(data)
+            else:
+                await websocket.send_text(data)
+
+    tasks = [asyncio.create_task(browser_to_viser()), asyncio.create_task(viser_to_browser())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(
+                asyncio.CancelledError, ConnectionClosed, RuntimeError, OSError
+            ):
+                await task
+        with contextlib.suppress(RuntimeError, ConnectionClosed, OSError):
+            await websocket.close()

@@ -1,0 +1,733 @@
+"""The operator's 3D scene: ``Scene(services)`` owns the viser server, the view, the panel,
+the shared draft mission, the animation and the live feed.
+
+It runs in the console's process and calls the same services as the REST API, so a mission
+saved over REST opens here and a run dispatched here shows over REST. viser listens on
+loopback only; the console's pages router serves its client and proxies its WebSocket.
+
+Every operator action (a click, a button) is a method taking the client that acted; a
+refused action tells that client why in a notification. Drive faults and run endings are
+told to every client.
+"""
+
+from __future__ import annotations
+
+import functools
+import gzip
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Concatenate, ParamSpec, Protocol, TypeVar
+
+import numpy as np
+import viser
+
+from app.errors import AppError, ConflictError, NotFoundError
+from app.scene.colors import margin_legend_html
+from app.scene.draft import Draft, DraftError, DraftState
+from app.scene.live import LiveFeed, LiveState
+from app.scene.panel import NO_ENTRY, ControlPanel
+from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
+from app.scene.plots import length_plot, speed_plot, tension_plot
+from app.scene.summary import (
+    bad_segments,
+    events_md,
+    live_md,
+    plan_summary_md,
+    waypoint_table_md,
+)
+from app.scene.units import ClickError
+from app.scene.view import WallView
+from cdpr_core import CdprError, Mission, Plan, PlanningError, plan_id_for, workspace_map
+
+log = logging.getLogger("cdpr.scene")
+
+LOOPBACK = "127.0.0.1"
+WORKSPACE_RESOLUTION_MM = 20.0
+TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
+EVENTS_PERIOD_S = 1.0
+MAX_TRAIL_POINTS = 20_000
+RUN_LIST_LIMIT = 30
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+class Notifiable(Protocol):
+    def add_notification(self, title: str, body: str, **kwargs: Any) -> Any: ...
+
+
+def client_html_path() -> Path:
+    """viser's prebuilt, self-contained client page (no internet needed)."""
+    return Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
+
+
+def _action(
+    title: str,
+) -> Callable[
+    [Callable[Concatenate[Scene, Any, P], None]], Callable[Concatenate[Scene, Any, P], None]
+]:
+    """Run an operator action; a refusal becomes a notification to that client, in words."""
+
+    def wrap(
+        method: Callable[Concatenate[Scene, Any, P], None],
+    ) -> Callable[Concatenate[Scene, Any, P], None]:
+        @functools.wraps(method)
+        def run(self: Scene, client: Any, *args: P.args, **kwargs: P.kwargs) -> None:
+            try:
+                method(self, client, *args, **kwargs)
+            except (DraftError, ClickError) as exc:
+                self.tell(client, title, str(exc), "yellow")
+            except AppError as exc:
+                self.tell(client, title, exc.detail, "red")
+            except CdprError as exc:
+                self.tell(client, title, str(exc), "red")
+            except ValueError as exc:
+                self.tell(client, title, str(exc), "yellow")
+            except Exception:
+                log.exception("scene action %r failed", title)
+                self.tell(client, title, "the console hit an unexpected error; see its log", "red")
+
+        return run
+
+    return wrap
+
+
+@dataclass(frozen=True)
+class Preview:
+    """The plan on show: the previewed draft (dispatchable) or a replayed mission or run."""
+
+    plan: Plan
+    source: str  # "draft", "mission <name>", "run <id>"
+
+
+class Scene:
+    """The 3D scene of the console (see the module docstring)."""
+
+    def __init__(self, services: Any, *, workspace_resolution_mm: float = WORKSPACE_RESOLUTION_MM):
+        self.services = services
+        self.robot = services.robot
+        self.draft = Draft(self.robot)
+        self._resolution_mm = workspace_resolution_mm
+        self._lock = threading.RLock()
+        self._server: viser.ViserServer | None = None
+        self._view: WallView | None = None
+        self._panel: ControlPanel | None = None
+        self._player = Player(self._show_frame)
+        self._feed = LiveFeed(self._read_live, self._show_live)
+        self._selected: int | None = None
+        self._preview: Preview | None = None
+        self._track: Track | None = None
+        self._trail: list[tuple[float, float]] = []
+        self._trail_run: str | None = None
+        self._trail_drawn_at = 0.0
+        self._live_shown: tuple[Any, ...] = ()
+        self._last_position: tuple[float, float] | None = None
+        self._last_fault: str | None = None
+        self._last_run: tuple[str | None, str | None] = (None, None)
+        self._events_at = 0.0
+        self._events_count = -1
+        self._drag_origin: dict[int, tuple[float, float]] = {}
+        self._client_page: dict[str, bytes] = {}
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start viser on loopback, draw the wall and the panel, start the feeds."""
+        settings = self.services.settings
+        server = viser.ViserServer(host=LOOPBACK, port=settings.viser_port, verbose=False)
+        self._server = server
+        self._view = WallView(server, self.robot)
+        workspace = workspace_map(self.robot, self._resolution_mm)
+        top_n = self._view.show_workspace(workspace)
+        self._panel = ControlPanel(server, self.robot, self)
+        self._panel.show_legend(margin_legend_html(top_n, 100 * workspace.feasible_fraction))
+        self._view.on_wall_click(self.click_wall)
+        self._view.on_marker_click(self.select_waypoint)
+        self._view.on_marker_drag(self.drag_waypoint)
+        self.draft.on_change(self._draft_changed)
+        self._draft_changed(self.draft.state)
+        self._refresh_lists()
+        self._player.start()
+        self._feed.start()
+        log.info("scene: viser on %s:%d (loopback only)", LOOPBACK, server.get_port())
+
+    def stop(self) -> None:
+        self._feed.stop()
+        self._player.stop()
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+
+    @property
+    def port(self) -> int:
+        if self._server is None:
+            raise RuntimeError("the scene is not started")
+        return self._server.get_port()
+
+    def client_html(self, gzipped: bool = False) -> bytes:
+        """viser's client page (about 800 kB), read and gzipped once."""
+        with self._lock:
+            if not self._client_page:
+                raw = client_html_path().read_bytes()
+                self._client_page = {"raw": raw, "gzip": gzip.compress(raw, compresslevel=6)}
+            return self._client_page["gzip" if gzipped else "raw"]
+
+    @property
+    def server(self) -> viser.ViserServer:
+        if self._server is None:
+            raise RuntimeError("the scene is not started")
+        return self._server
+
+    @property
+    def view(self) -> WallView:
+        assert self._view is not None, "the scene is not started"
+        return self._view
+
+    @property
+    def panel(self) -> ControlPanel:
+        assert self._panel is not None, "the scene is not started"
+        return self._panel
+
+    def state(self) -> dict[str, Any]:
+        """The scene's shared state, for the page and for tests (no handles)."""
+        draft = self.draft.state
+        preview = self._preview
+        clients = [] if self._server is None else list(self._server.get_clients().values())
+        return {
+            "draft": {
+                "name": draft.name,
+                "waypoints": [
+                    {"label": w.label, "x_mm": w.x_mm, "y_mm": w.y_mm, "dwell_s": w.dwell_s}
+                    for w in draft.waypoints
+                ],
+                "profile": {
+                    "kind": draft.profile.kind,
+                    "v_max_mm_s": draft.profile.v_max_mm_s,
+                    "a_max_mm_s2": draft.profile.a_max_mm_s2,
+                    "j_max_mm_s3": draft.profile.j_max_mm_s3,
+                    "platform_limits": draft.profile.platform_limits,
+                },
+                "dwell_default_s": draft.dwell_default_s,
+                "can_undo": self.draft.can_undo,
+                "can_redo": self.draft.can_redo,
+            },
+            "selected": self._selected,
+            "preview": None
+            if preview is None
+            else {
+                "plan_id": preview.plan.plan_id,
+                "source": preview.source,
+                "feasible": preview.plan.feasible,
+                "duration_s": preview.plan.duration_s,
+                "dispatchable": self._dispatchable(preview) is None,
+                "violations": [v.message for v in preview.plan.violations],
+            },
+            "animation": {
+                "t_s": self._player.t_s,
+                "duration_s": self._player.duration_s,
+                "playing": self._player.playing,
+                "speed": self._player.speed,
+            },
+            "live": self._feed.last.__dict__,
+            "clients": [_camera_of(c) for c in clients],
+        }
+
+    # -- telling operators -------------------------------------------------------------------
+
+    def tell(self, client: Notifiable | None, title: str, body: str, color: str = "blue") -> None:
+        log.info("scene: %s: %s", title, body)
+        if client is not None:
+            client.add_notification(title, body, color=color, auto_close_seconds=8.0)
+
+    def tell_all(self, title: str, body: str, color: str = "blue") -> None:
+        log.info("scene (all): %s: %s", title, body)
+        if self._server is None:
+            return
+        for client in list(self._server.get_clients().values()):
+            client.add_notification(title, body, color=color, auto_close_seconds=12.0)
+
+    # -- the draft ---------------------------------------------------------------------------
+
+    def _draft_changed(self, state: DraftState) -> None:
+        with self._lock:
+            n = len(state.waypoints)
+            if self._selected is not None and self._selected >= n:
+                self._selected = n - 1 if n else None
+            selected = self._selected
+            points = np.array([[w.x_mm, w.y_mm] for w in state.waypoints]).reshape(-1, 2)
+            if self._view is not None:
+                self._view.show_waypoints(points, [w.label for w in state.waypoints], selected)
+                self._show_path()
+            if self._panel is not None:
+                self._panel.show_draft(state, selected, waypoint_table_md(state, selected))
+                if self._preview is not None:
+                    stale = self._preview.source == "draft" and not self._matches_draft(
+                        self._preview.plan
+                    )
+                    self._panel.show_summary(plan_summary_md(self._preview.plan, stale=stale))
+
+    def _draft_mission(self) -> Mission | None:
+        try:
+            return self.draft.state.to_mission()
+        except DraftError:
+            return None
+
+    def _matches_draft(self, plan: Plan) -> bool:
+        mission = self._draft_mission()
+        return mission is not None and plan_id_for(mission, self.robot) == plan.plan_id
+
+    def _show_path(self) -> None:
+        """Straight segments through the draft's waypoints; red where the current plan fails."""
+        preview = self._preview
+        if preview is not None and (preview.source != "draft" or self._matches_draft(preview.plan)):
+            points = np.array([w.x_mm for w in preview.plan.waypoints])
+            path = np.stack([points, [w.y_mm for w in preview.plan.waypoints]], axis=1)
+            self.view.show_plan_path(path, bad_segments(preview.plan.violations))
+            return
+        state = self.draft.state
+        path = np.array([[w.x_mm, w.y_mm] for w in state.waypoints]).reshape(-1, 2)
+        self.view.show_plan_path(path)
+
+    def _select(self, index: int | None) -> None:
+        with self._lock:
+            self._selected = index
+        self._draft_changed(self.draft.state)
+
+    @_action("Waypoint refused")
+    def click_wall(self, client: Any, x_mm: float, y_mm: float) -> None:
+        """A click on the wall: a new defect waypoint there, if the platform can hold still."""
+        index = self.draft.add(x_mm, y_mm)
+        self._select(index)
+
+    @_action("Waypoint")
+    def select_waypoint(self, client: Any, index: int) -> None:
+        n = len(self.draft.state.waypoints)
+        if not isinstance(index, int) or not 0 <= index < n:
+            raise DraftError(
+                f"there is no waypoint {index + 1 if isinstance(index, int) else index}"
+            )
+        self._select(index)
+
+    @_action("Waypoint not moved")
+    def drag_waypoint(
+        self, client: Any, index: int, phase: str, point_mm: tuple[float, float] | None
+    ) -> None:
+        """A drag of a marker: it follows the pointer; on release the waypoint moves there."""
+        state = self.draft.state
+        if not 0 <= index < len(state.waypoints):
+            return
+        if phase == "start":
+            point = state.waypoints[index]
+            self._drag_origin[index] = (point.x_mm, point.y_mm)
+            return
+        if phase != "end":
+            return
+        self._drag_origin.pop(index, None)
+        try:
+            if point_mm is None:
+                raise DraftError("the drag ended off the wall")
+            self.draft.move_to(index, *point_mm)
+            self._select(index)
+        finally:
+            self._draft_changed(self.draft.state)  # snap the marker back if refused
+
+    def _selected_index(self) -> int:
+        if self._selected is None:
+            raise DraftError("select a waypoint first (click its marker or pick it in the list)")
+        return self._selected
+
+    @_action("Waypoint not changed")
+    def edit_waypoint(self, client: Any, field: str, value: Any) -> None:
+        try:
+            self.draft.set_field(self._selected_index(), field, value)
+        finally:
+            self._draft_changed(self.draft.state)  # show the kept value after a refusal
+
+    @_action("Waypoint not deleted")
+    def delete_waypoint(self, client: Any) -> None:
+        self.draft.delete(self._selected_index())
+
+    @_action("Waypoint not moved")
+    def move_waypoint(self, client: Any, offset: int) -> None:
+        self._select(self.draft.move(self._selected_index(), offset))
+
+    @_action("Undo")
+    def undo(self, client: Any) -> None:
+        self.draft.undo()
+
+    @_action("Redo")
+    def redo(self, client: Any) -> None:
+        self.draft.redo()
+
+    @_action("Clear")
+    def clear_waypoints(self, client: Any) -> None:
+        self.draft.clear()
+        self._select(None)
+
+    @_action("Profile not changed")
+    def set_profile(self, client: Any, **changes: Any) -> None:
+        try:
+            self.draft.set_profile(**changes)
+        finally:
+            self._draft_changed(self.draft.state)
+
+    @_action("Default dwell not changed")
+    def set_dwell_default(self, client: Any, value: Any) -> None:
+        try:
+            self.draft.set_dwell_default(value)
+        finally:
+            self._draft_changed(self.draft.state)
+
+    # -- planning and the animation ------------------------------------------------------------
+
+    @_action("Plan")
+    def plan(self, client: Any) -> None:
+        """Plan the draft through the plan service (cached by plan_id for dispatch)."""
+        plan = self._plan_mission(self.draft.state.to_mission())
+        self._show_preview(Preview(plan, "draft"))
+        if plan.feasible:
+            self.tell(client, "Plan", f"feasible, {plan.duration_s:.2f} s: ready to dispatch")
+        else:
+            self.tell(
+                client,
+                "Plan is infeasible",
+                f"{len(plan.violations)} limit(s) broken; first: {plan.violations[0].message}",
+                "red",
+            )
+
+    def _plan_mission(self, mission: Mission) -> Plan:
+        try:
+            plan: Plan = self.services.plans.plan(mission)
+        except PlanningError as exc:
+            if exc.plan is None:
+                raise
+            plan = exc.plan
+        return plan
+
+    def _show_preview(self, preview: Preview, track: Track | None = None) -> None:
+        plan = preview.plan
+        with self._lock:
+            self._preview = preview
+            self._track = track or PlanTrack(plan)
+        panel = self.panel
+        panel.show_summary(plan_summary_md(plan))
+        panel.show_plots(
+            (length_plot(plan), speed_plot(plan, self.robot), tension_plot(plan, self.robot))
+        )
+        self._show_path()
+        panel.show_duration(self._track.duration_s)
+        self._player.load(self._track.duration_s)
+
+    def _show_frame(self, t_s: float) -> None:
+        track = self._track
+        if track is None or self._view is None:
+            return
+        self._view.show_ghost(track.position_at(t_s))
+        if self._panel is not None:
+            self._panel.show_time(t_s)
+
+    @_action("Animation")
+    def play(self, client: Any) -> None:
+        if self._track is None:
+            raise DraftError("plan a preview first: there is nothing to animate")
+        self._player.play()
+
+    @_action("Animation")
+    def pause_animation(self, client: Any) -> None:
+        self._player.pause()
+
+    @_action("Animation")
+    def seek(self, client: Any, t_s: Any) -> None:
+        if isinstance(t_s, bool) or not isinstance(t_s, int | float):
+            raise DraftError(f"the time must be a number of seconds, got {t_s!r}")
+        self._player.seek(float(t_s))
+
+    @_action("Animation")
+    def set_speed(self, client: Any, name: str) -> None:
+        self._player.set_speed(name)
+
+    # -- the drive and runs --------------------------------------------------------------------
+
+    def _dispatcher(self) -> Any:
+        dispatcher = self.services.dispatcher
+        if dispatcher is None:
+            raise ConflictError("no dispatcher is running in this console")
+        return dispatcher
+
+    def _dispatchable(self, preview: Preview) -> str | None:
+        """None when ``preview`` may be dispatched, else why not."""
+        plan = preview.plan
+        if not self._matches_draft(plan):
+            return "the draft changed since the preview: press Plan preview again"
+        if not plan.feasible:
+            return (
+                f"the previewed plan breaks {len(plan.violations)} limit(s) "
+                f"(first: {plan.violations[0].message}); change the draft and plan again"
+            )
+        return None
+
+    @_action("Dispatch refused")
+    def dispatch(self, client: Any) -> None:
+        """Send exactly the previewed plan (by its plan_id) to the dispatcher."""
+        preview = self._preview
+        if preview is None:
+            raise DraftError("press Plan preview first: only a previewed plan is dispatched")
+        why = self._dispatchable(preview)
+        if why is not None:
+            raise DraftError(why)
+        try:
+            plan = self.services.plans.get(preview.plan.plan_id)
+        except NotFoundError:  # evicted from the cache: the same plan, by content hash
+            self.services.plans.remember(preview.plan)
+            plan = self.services.plans.get(preview.plan.plan_id)
+        run = self._dispatcher().dispatch(plan, move_to_start=True)
+        with self._lock:
+            self._trail = []
+            self._trail_run = run.run_id
+        self.view.show_replayed_path(np.zeros((0, 2)))
+        self.tell_all(
+            "Run dispatched", f"run {run.run_id[:8]} of '{run.mission_name}' ({plan.plan_id[:12]})"
+        )
+
+    @_action("Run command refused")
+    def run_command(self, client: Any, command: str) -> None:
+        dispatcher = self._dispatcher()
+        run = dispatcher.current_run()
+        if run is None:
+            raise ConflictError("no run is active")
+        actions = {
+            "Pause": dispatcher.pause,
+            "Resume": dispatcher.resume,
+            "Abort": dispatcher.abort,
+        }
+        if command not in actions:
+            raise DraftError(f"unknown run command '{command}'")
+        info = actions[command](run.run_id)
+        self.tell(client, f"Run {command.lower()}", f"run {info.run_id[:8]} is {info.state}")
+
+    @_action("Drive command refused")
+    def drive_command(self, client: Any, command: str) -> None:
+        drive = self.services.drive
+        if drive is None:
+            raise ConflictError("no drive is connected to this console")
+        actions = {"Enable": drive.enable, "Home": drive.home, "Fault reset": drive.fault_reset}
+        if command not in actions:
+            raise DraftError(f"unknown drive command '{command}'")
+        actions[command]()
+        self.tell(client, command, f"the drive is {drive.telemetry().state}")
+
+    def emergency_stop(self, client: Any) -> None:
+        """Stop in every state: the dispatcher's emergency stop, else the drive's quick stop."""
+        try:
+            self._dispatcher().emergency_stop()
+        except Exception as exc:
+            log.exception("scene: emergency stop through the dispatcher failed")
+            try:
+                self.services.drive.quick_stop("emergency stop")
+            except Exception:
+                log.exception("scene: quick stop of the drive failed too")
+                self.tell(client, "EMERGENCY STOP FAILED", f"{exc}: cut the power", "red")
+                return
+        self.tell_all("EMERGENCY STOP", "emergency stop pressed in the scene", "red")
+
+    # -- missions and replays ----------------------------------------------------------------
+
+    @_action("Mission not saved")
+    def save_mission(self, client: Any, name: str) -> None:
+        """Save the draft as ``<name>.json``; an existing file only if it is the one opened."""
+        if name != self.draft.state.name:
+            self.draft.set_name(name)
+        state = self.draft.state
+        mission = state.to_mission()
+        missions = self.services.missions
+        try:
+            entry = missions.create(mission)
+        except ConflictError:
+            if state.opened_version is None:
+                raise ConflictError(
+                    f"a mission named '{mission.name}' exists already: open it first to "
+                    "replace it, or choose another name"
+                ) from None
+            entry = missions.replace(mission.name, mission, if_match=state.opened_version)
+        self.draft.mark_saved(entry.version)
+        self._refresh_lists()
+        self.tell(client, "Mission saved", f"'{entry.name}' (version {entry.version})", "green")
+
+    @_action("Mission not opened")
+    def open_mission(self, client: Any, name: str, replay: bool = False) -> None:
+        if name == NO_ENTRY:
+            raise DraftError("pick a saved mission first (Refresh lists if it is new)")
+        entry = self.services.missions.get(name)
+        if entry.mission is None:
+            raise DraftError(f"mission '{name}' is not valid: {entry.error}")
+        self.draft.load(DraftState.from_mission(entry.mission, entry.version, self.draft.state))
+        self._select(0)
+        if replay:
+            plan = self._plan_mission(entry.mission)
+            self._show_preview(Preview(plan, "draft"))
+            self._player.play()
+        self.tell(client, "Mission opened", f"'{name}': {len(entry.mission.waypoints)} waypoints")
+
+    @_action("Run not replayed")
+    def replay_run(self, client: Any, run_id: str) -> None:
+        """Animate a past run: its planned path with the measured one over it."""
+        if run_id == NO_ENTRY:
+            raise DraftError("pick a past run first (Refresh lists if it is new)")
+        run_id = run_id.split(" ", 1)[0]
+        dispatcher = self._dispatcher()
+        run = dispatcher.get_run(run_id)
+        record = self.services.runs.run_record(run.run_id)
+        mission = Mission.model_validate_json(json.dumps(record["mission"]))
+        plan = self._plan_mission(mission)
+        rows = dispatcher.telemetry(run.run_id)
+        measured = _measured_points(rows)
+        track: Track = PlanTrack(plan)
+        if measured.shape[0] >= 2:
+            track = MeasuredTrack(measured[:, 0], measured[:, 1:])
+        self._show_preview(Preview(plan, f"run {run.run_id}"), track)
+        self.view.show_replayed_path(measured[:, 1:])
+        self.panel.show_replay_info(
+            f"Replaying run `{run.run_id[:8]}` of `{run.mission_name}`: {run.state}"
+            + (f" ({run.reason})" if run.reason else "")
+            + f"; {measured.shape[0]} measured samples (blue) over the planned path (black)."
+        )
+        self._player.play()
+
+    @_action("Lists")
+    def refresh_lists(self, client: Any) -> None:
+        self._refresh_lists()
+
+    def _refresh_lists(self) -> None:
+        missions = [e.name for e in self.services.missions.list() if e.mission is not None]
+        runs: list[str] = []
+        if self.services.dispatcher is not None:
+            for info in self.services.dispatcher.list_runs(RUN_LIST_LIMIT, 0):
+                runs.append(f"{info.run_id} {info.mission_name} {info.state}")
+        self.panel.show_lists(missions, runs)
+
+    # -- the live feed -----------------------------------------------------------------------
+
+    def _read_live(self) -> Mapping[str, Any] | None:
+        dispatcher = self.services.dispatcher
+        if dispatcher is not None:
+            snapshot: Mapping[str, Any] = dispatcher.snapshot()
+            return snapshot
+        drive = self.services.drive
+        return None if drive is None else {"drive": drive.telemetry().to_dict()}
+
+    def _show_live(self, live: LiveState) -> None:
+        if self._view is None or self._panel is None:
+            return
+        if live.position_mm is not None and live.position_mm != self._last_position:
+            self._last_position = live.position_mm
+            self._view.show_live(live.position_mm, live.fault)
+        self._update_trail(live)
+        progress = None if live.progress is None else round(live.progress, 3)
+        where = None if live.position_mm is None else tuple(round(v) for v in live.position_mm)
+        shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state)
+        shown += (progress, where)
+        if shown != self._live_shown:
+            self._live_shown = shown
+            self._panel.show_live(self._status_md(live), live_md(live), live.progress)
+        self._tell_changes(live)
+
+    def _status_md(self, live: LiveState) -> str:
+        run = "no run"
+        if live.run_id:
+            pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
+            run = f"run `{live.run_state}`{pct}"
+        fault = " — **FAULT**" if live.fault else ""
+        return f"Draft **{self.draft.state.name}** · drive `{live.drive_state}` · {run}{fault}"
+
+    def _update_trail(self, live: LiveState) -> None:
+        with self._lock:
+            if live.run_id is not None and live.run_id != self._trail_run:
+                self._trail, self._trail_run = [], live.run_id
+            here = live.position_mm
+            if live.run_active and here is not None:
+                last = self._trail[-1] if self._trail else None
+                if last is None or np.hypot(here[0] - last[0], here[1] - last[1]) >= 1.0:
+                    self._trail.append(here)
+                    del self._trail[:-MAX_TRAIL_POINTS]
+            now = time.monotonic()
+            if now - self._trail_drawn_at < TRAIL_PERIOD_S:
+                return
+            self._trail_drawn_at = now
+            trail = np.array(self._trail).reshape(-1, 2)
+        self.view.show_measured_path(trail)
+
+    def _tell_changes(self, live: LiveState) -> None:
+        if live.fault != self._last_fault:
+            if live.fault:
+                self.tell_all("Drive fault", live.fault, "red")
+            self._last_fault = live.fault
+        run = (live.run_id, live.run_state)
+        now = time.monotonic()
+        changed = run != self._last_run
+        if changed:
+            previous_id = self._last_run[0]
+            self._last_run = run
+            if live.run_id is not None and live.run_state in ("completed", "aborted", "faulted"):
+                self._tell_run_end(live.run_id)
+            elif live.run_id is None and previous_id is not None:
+                self._tell_run_end(previous_id)
+                self._refresh_lists()
+        if changed or (live.run_active and now - self._events_at >= EVENTS_PERIOD_S):
+            self._events_at = now
+            self._show_events(live.run_id or self._last_run[0] or self._trail_run)
+
+    def _tell_run_end(self, run_id: str) -> None:
+        if self.services.dispatcher is None:
+            return
+        try:
+            info = self.services.dispatcher.get_run(run_id)
+        except AppError:
+            return
+        if info.active:
+            return
+        colour = "green" if str(info.state) == "completed" else "red"
+        reason = f": {info.reason}" if info.reason else ""
+        self.tell_all(
+            f"Run {info.state}", f"run {run_id[:8]} of '{info.mission_name}'{reason}", colour
+        )
+
+    def _show_events(self, run_id: str | None) -> None:
+        if self._panel is None:
+            return
+        events: list[dict[str, Any]] = []
+        if run_id is not None and self.services.dispatcher is not None:
+            try:
+                events = self.services.dispatcher.events(run_id)
+            except AppError:
+                events = []
+        self._panel.show_events(events_md(run_id, events))
+
+
+def _camera_of(client: viser.ClientHandle) -> dict[str, Any]:
+    camera = client.camera
+    return {
+        "client_id": client.client_id,
+        "position": [float(v) for v in camera.position],
+        "look_at": [float(v) for v in camera.look_at],
+        "fov_rad": float(camera.fov),
+        "image_width": int(camera.image_width),
+        "image_height": int(camera.image_height),
+    }
+
+
+def _measured_points(rows: list[dict[str, Any]]) -> np.ndarray:
+    """(t_s, x_mm, y_mm) rows of a run's telemetry where the position is known, (N, 3)."""
+    points = [
+        (float(r["t_s"]), float(r["x_mm"]), float(r["y_mm"]))
+        for r in rows
+        if r.get("x_mm") is not None and r.get("y_mm") is not None and r.get("t_s") is not None
+    ]
+    out = np.array(points, dtype=np.float64).reshape(-1, 3)
+    if out.shape[0]:
+        out[:, 0] -= out[0, 0]
+    return out

@@ -1,0 +1,304 @@
+"""The side panel of the scene: every viser GUI handle, and the calls its widgets make.
+
+The panel is shared by every client (server-level GUI), so all operators see the same
+draft, plan, drive and run. Widgets call methods of a ``PanelActions`` (the ``Scene``)
+with the client that acted; programmatic updates (client None) call nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+import viser
+
+from app.scene.draft import PROFILE_KINDS, DraftState
+from app.scene.playback import SPEEDS
+from app.scene.plots import SCALES, PlotSpec, length_plot, speed_plot, tension_plot
+from cdpr_core import RobotConfig
+
+NO_WAYPOINT = "—"
+NO_ENTRY = "(none)"
+
+
+class PanelActions(Protocol):
+    """What the panel's widgets ask for; every call names the client that acted."""
+
+    def emergency_stop(self, client: viser.ClientHandle) -> None: ...
+    def select_waypoint(self, client: viser.ClientHandle, index: int) -> None: ...
+    def edit_waypoint(self, client: viser.ClientHandle, field: str, value: Any) -> None: ...
+    def delete_waypoint(self, client: viser.ClientHandle) -> None: ...
+    def move_waypoint(self, client: viser.ClientHandle, offset: int) -> None: ...
+    def undo(self, client: viser.ClientHandle) -> None: ...
+    def redo(self, client: viser.ClientHandle) -> None: ...
+    def clear_waypoints(self, client: viser.ClientHandle) -> None: ...
+    def set_profile(self, client: viser.ClientHandle, **changes: Any) -> None: ...
+    def set_dwell_default(self, client: viser.ClientHandle, value: Any) -> None: ...
+    def plan(self, client: viser.ClientHandle) -> None: ...
+    def play(self, client: viser.ClientHandle) -> None: ...
+    def pause_animation(self, client: viser.ClientHandle) -> None: ...
+    def seek(self, client: viser.ClientHandle, t_s: Any) -> None: ...
+    def set_speed(self, client: viser.ClientHandle, name: str) -> None: ...
+    def drive_command(self, client: viser.ClientHandle, command: str) -> None: ...
+    def dispatch(self, client: viser.ClientHandle) -> None: ...
+    def run_command(self, client: viser.ClientHandle, command: str) -> None: ...
+    def save_mission(self, client: viser.ClientHandle, name: str) -> None: ...
+    def open_mission(self, client: viser.ClientHandle, name: str, replay: bool) -> None: ...
+    def replay_run(self, client: viser.ClientHandle, run_id: str) -> None: ...
+    def refresh_lists(self, client: viser.ClientHandle) -> None: ...
+
+
+def _from_client(callback: Callable[[viser.ClientHandle], None]) -> Callable[[Any], None]:
+    """A GUI callback that acts only on a client's input (a programmatic set has no client)."""
+
+    def handler(event: Any) -> None:
+        if event.client is not None:
+            callback(event.client)
+
+    return handler
+
+
+class ControlPanel:
+    """Builds the side panel once; ``show_*`` methods update it in place."""
+
+    def __init__(self, server: viser.ViserServer, robot: RobotConfig, actions: PanelActions):
+        self._gui = server.gui
+        self._actions = actions
+        self.robot = robot
+        gui = self._gui
+        gui.configure_theme(
+            control_width="large", dark_mode=False, show_logo=False, show_share_button=False
+        )
+        gui.main_panel.dock_right()  # beside the wall, not over it
+        gui.set_panel_label("Boiler-wall inspection")
+        self.status = gui.add_markdown("**Drive:** not connected")
+        self.estop = gui.add_button(
+            "EMERGENCY STOP", color="red", icon=viser.Icon.ALERT_OCTAGON, hint="Stops in any state"
+        )
+        self.estop.on_click(_from_client(actions.emergency_stop))
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Plan", viser.Icon.ROUTE):
+            self._build_plan_tab()
+        with tabs.add_tab("Curves"):
+            self._build_curves_tab()
+        with tabs.add_tab("Run", viser.Icon.SEND):
+            self._build_run_tab()
+        with tabs.add_tab("Missions", viser.Icon.FOLDER_OPEN):
+            self._build_missions_tab()
+
+    # -- building ----------------------------------------------------------------------------
+
+    def _build_plan_tab(self) -> None:
+        gui, actions = self._gui, self._actions
+        self.legend = gui.add_html("")
+        self.waypoint_table = gui.add_markdown("")
+        with gui.add_folder("Selected waypoint"):
+            self.selected = gui.add_dropdown("Waypoint", (NO_WAYPOINT,))
+            self.label = gui.add_text("Label", "")
+            w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
+            self.x_mm = gui.add_number("x (mm)", 0.0, min=0.0, max=w, step=0.1)
+            self.y_mm = gui.add_number("y (mm)", 0.0, min=0.0, max=h, step=0.1)
+            self.dwell_s = gui.add_number("Dwell (s)", 0.0, min=0.0, max=3600.0, step=0.1)
+            self.up = gui.add_button("Move up", icon=viser.Icon.ARROW_UP)
+            self.down = gui.add_button("Move down", icon=viser.Icon.ARROW_DOWN)
+            self.delete = gui.add_button("Delete", icon=viser.Icon.TRASH, color="gray")
+        self.selected.on_update(_from_client(self._on_select))
+        self.label.on_update(
+            _from_client(lambda c: actions.edit_waypoint(c, "label", self.label.value))
+        )
+        self.x_mm.on_update(
+            _from_client(lambda c: actions.edit_waypoint(c, "x_mm", self.x_mm.value))
+        )
+        self.y_mm.on_update(
+            _from_client(lambda c: actions.edit_waypoint(c, "y_mm", self.y_mm.value))
+        )
+        self.dwell_s.on_update(
+            _from_client(lambda c: actions.edit_waypoint(c, "dwell_s", self.dwell_s.value))
+        )
+        self.up.on_click(_from_client(lambda c: actions.move_waypoint(c, -1)))
+        self.down.on_click(_from_client(lambda c: actions.move_waypoint(c, 1)))
+        self.delete.on_click(_from_client(actions.delete_waypoint))
+        self.history = gui.add_button_group("Edit", ("Undo", "Redo", "Clear all"))
+        self.history.on_click(_from_client(self._on_history))
+        with gui.add_folder("Profile"):
+            self.kind = gui.add_dropdown("Profile", PROFILE_KINDS, initial_value="trapezoid")
+            self.v_max = gui.add_number("v_max (mm/s)", 200.0, min=1.0, max=10_000.0, step=1.0)
+            self.a_max = gui.add_number("a_max (mm/s²)", 200.0, min=1.0, max=100_000.0, step=1.0)
+            self.j_max = gui.add_number(
+                "j_max (mm/s³)", 2000.0, min=1.0, max=10_000_000.0, step=10.0, visible=False
+            )
+            self.platform_limits = gui.add_checkbox(
+                "Limit platform too", False, visible=False, hint="time_optimal: use v_max, a_max"
+            )
+            self.dwell_default = gui.add_number(
+                "Default dwell (s)", 2.0, min=0.0, max=3600.0, step=0.5
+            )
+        self.kind.on_update(_from_client(lambda c: actions.set_profile(c, kind=self.kind.value)))
+        self.v_max.on_update(
+            _from_client(lambda c: actions.set_profile(c, v_max_mm_s=self.v_max.value))
+        )
+        self.a_max.on_update(
+            _from_client(lambda c: actions.set_profile(c, a_max_mm_s2=self.a_max.value))
+        )
+        self.j_max.on_update(
+            _from_client(lambda c: actions.set_profile(c, j_max_mm_s3=self.j_max.value))
+        )
+        self.platform_limits.on_update(
+            _from_client(
+                lambda c: actions.set_profile(c, platform_limits=self.platform_limits.value)
+            )
+        )
+        self.dwell_default.on_update(
+            _from_client(lambda c: actions.set_dwell_default(c, self.dwell_default.value))
+        )
+        self.plan_button = gui.add_button("Plan preview", icon=viser.Icon.ROUTE, color="blue")
+        self.plan_button.on_click(_from_client(actions.plan))
+        self.summary = gui.add_markdown("*No plan yet: add waypoints, then press Plan preview.*")
+        with gui.add_folder("Animation"):
+            self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+            self.playback = gui.add_button_group("Play", ("Play", "Pause"))
+            self.speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1x")
+        self.time.on_update(_from_client(lambda c: actions.seek(c, self.time.value)))
+        self.playback.on_click(_from_client(self._on_playback))
+        self.speed.on_update(_from_client(lambda c: actions.set_speed(c, self.speed.value)))
+
+    def _build_curves_tab(self) -> None:
+        robot = self.robot
+        specs = (length_plot(None), speed_plot(None, robot), tension_plot(None, robot))
+        self.plots = [
+            self._gui.add_uplot(
+                data=spec.data,
+                series=spec.series,  # type: ignore[arg-type]
+                title=spec.title,
+                scales=SCALES,  # type: ignore[arg-type]
+                aspect=1.5,
+            )
+            for spec in specs
+        ]
+
+    def _build_run_tab(self) -> None:
+        gui, actions = self._gui, self._actions
+        self.live = gui.add_markdown("")
+        self.progress = gui.add_progress_bar(0.0, color="green")
+        self.drive_buttons = gui.add_button_group("Drive", ("Enable", "Home", "Fault reset"))
+        self.drive_buttons.on_click(
+            _from_client(lambda c: actions.drive_command(c, self.drive_buttons.value))
+        )
+        self.dispatch_button = gui.add_button(
+            "Dispatch previewed plan", icon=viser.Icon.SEND, color="green"
+        )
+        self.dispatch_button.on_click(_from_client(actions.dispatch))
+        self.run_buttons = gui.add_button_group("Run", ("Pause", "Resume", "Abort"))
+        self.run_buttons.on_click(
+            _from_client(lambda c: actions.run_command(c, self.run_buttons.value))
+        )
+        self.events = gui.add_markdown("*No run yet.*")
+
+    def _build_missions_tab(self) -> None:
+        gui, actions = self._gui, self._actions
+        self.name = gui.add_text("Mission name", "draft")
+        self.save = gui.add_button("Save to missions folder", icon=viser.Icon.DEVICE_FLOPPY)
+        self.save.on_click(_from_client(lambda c: actions.save_mission(c, self.name.value)))
+        self.saved = gui.add_dropdown("Saved missions", (NO_ENTRY,))
+        self.mission_buttons = gui.add_button_group("Mission", ("Open", "Replay"))
+        self.mission_buttons.on_click(
+            _from_client(
+                lambda c: actions.open_mission(
+                    c, self.saved.value, replay=self.mission_buttons.value == "Replay"
+                )
+            )
+        )
+        self.runs = gui.add_dropdown("Past runs", (NO_ENTRY,))
+        self.replay_run_button = gui.add_button("Replay run (measured over planned)")
+        self.replay_run_button.on_click(
+            _from_client(lambda c: actions.replay_run(c, self.runs.value))
+        )
+        self.refresh = gui.add_button("Refresh lists", icon=viser.Icon.REFRESH, color="gray")
+        self.refresh.on_click(_from_client(actions.refresh_lists))
+        self.replay_info = gui.add_markdown("")
+
+    # -- widget callbacks ----------------------------------------------------------------------
+
+    def _on_select(self, client: viser.ClientHandle) -> None:
+        value = self.selected.value
+        if value == NO_WAYPOINT:
+            return
+        self._actions.select_waypoint(client, int(value.split(" ", 1)[0]) - 1)
+
+    def _on_history(self, client: viser.ClientHandle) -> None:
+        choice = self.history.value
+        if choice == "Undo":
+            self._actions.undo(client)
+        elif choice == "Redo":
+            self._actions.redo(client)
+        elif choice == "Clear all":
+            self._actions.clear_waypoints(client)
+
+    def _on_playback(self, client: viser.ClientHandle) -> None:
+        if self.playback.value == "Play":
+            self._actions.play(client)
+        else:
+            self._actions.pause_animation(client)
+
+    # -- showing -------------------------------------------------------------------------------
+
+    def show_draft(self, state: DraftState, selected: int | None, table_md: str) -> None:
+        self.waypoint_table.content = table_md
+        options = tuple(f"{i + 1} {w.label}" for i, w in enumerate(state.waypoints))
+        self.selected.options = options or (NO_WAYPOINT,)
+        if selected is not None and 0 <= selected < len(options):
+            self.selected.value = options[selected]
+            point = state.waypoints[selected]
+            self.label.value = point.label
+            self.x_mm.value = round(point.x_mm, 1)
+            self.y_mm.value = round(point.y_mm, 1)
+            self.dwell_s.value = point.dwell_s
+        else:
+            self.selected.value = NO_WAYPOINT if not options else options[0]
+        profile = state.profile
+        self.kind.value = profile.kind
+        self.v_max.value = profile.v_max_mm_s
+        self.a_max.value = profile.a_max_mm_s2
+        self.j_max.value = profile.j_max_mm_s3
+        self.platform_limits.value = profile.platform_limits
+        self.j_max.visible = profile.kind == "s_curve"
+        self.platform_limits.visible = profile.kind == "time_optimal"
+        shows_limits = profile.kind != "time_optimal" or profile.platform_limits
+        self.v_max.disabled = not shows_limits
+        self.a_max.disabled = not shows_limits
+        self.dwell_default.value = state.dwell_default_s
+        self.name.value = state.name
+
+    def show_legend(self, html: str) -> None:
+        self.legend.content = html
+
+    def show_summary(self, markdown: str) -> None:
+        self.summary.content = markdown
+
+    def show_plots(self, specs: Sequence[PlotSpec]) -> None:
+        for handle, spec in zip(self.plots, specs, strict=True):
+            handle.data = spec.data
+
+    def show_duration(self, duration_s: float) -> None:
+        self.time.max = max(duration_s, 0.01)
+        self.time.value = 0.0
+
+    def show_time(self, t_s: float) -> None:
+        self.time.value = round(t_s, 2)
+
+    def show_live(self, status_md: str, live_md: str, progress: float | None) -> None:
+        self.status.content = status_md
+        self.live.content = live_md
+        value = 0.0 if progress is None else 100.0 * progress
+        if abs(self.progress.value - value) >= 0.5 or value in (0.0, 100.0):
+            self.progress.value = value
+
+    def show_events(self, markdown: str) -> None:
+        self.events.content = markdown
+
+    def show_lists(self, missions: Sequence[str], runs: Sequence[str]) -> None:
+        self.saved.options = tuple(missions) or (NO_ENTRY,)
+        self.runs.options = tuple(runs) or (NO_ENTRY,)
+
+    def show_replay_info(self, markdown: str) -> None:
+        self.replay_info.content = markdown

@@ -1,0 +1,398 @@
+"""The 3D scene: the one owner of every viser scene handle.
+
+``WallView`` draws the boiler wall, the robot's frame and anchors, the feasible area, the
+live platform and cables, the preview ("ghost") platform of the animation, the waypoints,
+the planned path with its offending segments, and the measured path. Other code asks it to
+show things (``show_waypoints``, ``show_live``, ``show_plan_path`` ...); it hands out no
+handles. Wall millimetres become scene units only through ``app.scene.units``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import viser
+from numpy.typing import NDArray
+
+from app.scene import colors
+from app.scene.units import ClickError, length_to_scene, to_scene, wall_point_mm
+from app.scene.wall_geometry import (
+    cable_segments_mm,
+    cylinder_mesh,
+    frame_bars_mm,
+    polyline_segments,
+    rectangle_mesh,
+    tube_axis_z_mm,
+    tube_centres_x_mm,
+    wall_extent_mm,
+    workspace_rgba,
+)
+from cdpr_core import RobotConfig, WorkspaceMap
+
+Array = NDArray[np.float64]
+
+# z of things in front of the wall, mm: the feasible-area overlay lies on the click plane.
+Z_OVERLAY_MM = 0.0
+Z_PATH_MM = 3.0
+Z_CABLE_MM = 6.0
+Z_MARKER_MM = 10.0
+PLATFORM_SIZE_MM = (120.0, 90.0, 50.0)
+MARKER_RADIUS_MM = 18.0
+MAX_LABELS = 100
+_LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
+
+WallClick = Callable[[viser.ClientHandle, float, float], None]
+MarkerClick = Callable[[viser.ClientHandle, int], None]
+MarkerDrag = Callable[[viser.ClientHandle, int, str, tuple[float, float] | None], None]
+
+
+def _sphere_mesh(radius: float, rings: int = 6, sectors: int = 10) -> tuple[Array, Any]:
+    """A UV sphere: vertices (V, 3), faces (F, 3)."""
+    theta = np.linspace(0, np.pi, rings + 1)
+    phi = np.linspace(0, 2 * np.pi, sectors, endpoint=False)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    vertices = radius * np.stack(
+        [np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1
+    ).reshape(-1, 3)
+    faces = []
+    for r in range(rings):
+        for s in range(sectors):
+            a, b = r * sectors + s, r * sectors + (s + 1) % sectors
+            c, d = a + sectors, b + sectors
+            faces += [[a, c, b], [b, c, d]]
+    return vertices, np.array(faces, dtype=np.uint32)
+
+
+def _segments3(segments_mm: Array, z_mm: float) -> Array:
+    """Segments (N, 2, 2) mm as scene segments (N, 2, 3)."""
+    flat = to_scene(segments_mm.reshape(-1, 2), z_mm)
+    return flat.reshape(-1, 2, 3)
+
+
+class WallView:
+    """Everything drawn in the 3D scene, and the clicks and drags on it."""
+
+    def __init__(self, server: viser.ViserServer, robot: RobotConfig) -> None:
+        self._server = server
+        self._scene = server.scene
+        self.robot = robot
+        self._lock = threading.RLock()
+        self._wall_click: WallClick | None = None
+        self._marker_click: MarkerClick | None = None
+        self._marker_drag: MarkerDrag | None = None
+        self._markers: Any = None
+        self._marker_count = -1
+        self._labels: list[Any] = []
+        self._scene.set_up_direction("+y")
+        self._set_camera()
+        self._draw_wall()
+        self._draw_frame()
+        self._workspace: Any = None
+        self._live_platform, self._live_cables = self._add_platform("/live", colors.PLATFORM)
+        self._ghost, self._ghost_cables = self._add_platform(
+            "/preview", colors.PREVIEW_PLATFORM, opacity=0.55
+        )
+        self._ghost.visible = False
+        self._ghost_cables.visible = False
+        self._planned = self._add_lines("/path/planned", colors.PATH_PLANNED, 0.004)
+        self._bad = self._add_lines("/path/violations", colors.SEGMENT_BAD, 0.012)
+        self._measured = self._add_lines("/path/measured", colors.PATH_MEASURED, 0.005)
+        self._replayed = self._add_lines("/path/replayed", (0, 120, 200), 0.005)
+        home = self.robot.home_mm
+        self.show_live(home, None)
+
+    # -- static geometry ---------------------------------------------------------------------
+
+    def _set_camera(self) -> None:
+        w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
+        centre = to_scene([w / 2, h / 2])
+        distance = length_to_scene(max(w, h) * 1.1)
+        camera = self._server.initial_camera
+        camera.position = (float(centre[0]), float(centre[1]), distance)
+        camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
+        camera.up = (0.0, 1.0, 0.0)
+
+    def _draw_wall(self) -> None:
+        robot = self.robot
+        x_min, x_max, y_min, y_max = wall_extent_mm(robot)
+        radius = length_to_scene(robot.tube_diameter_mm / 2)
+        height = length_to_scene(y_max - y_min)
+        vertices, faces = cylinder_mesh(radius, height)
+        xs = tube_centres_x_mm(robot)
+        positions = to_scene(
+            np.stack([xs, np.full(xs.shape, y_min)], axis=1), tube_axis_z_mm(robot)
+        )
+        tubes = self._scene.add_batched_meshes_simple(
+            "/wall/tubes",
+            vertices,
+            faces,
+            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (xs.size, 1)),
+            batched_positions=positions,
+            batched_colors=colors.TUBE,
+            receive_shadow=False,
+            cast_shadow=False,
+        )
+        fin_z = tube_axis_z_mm(robot)
+        fin_vertices, fin_faces = rectangle_mesh(x_min, x_max, y_min, y_max, fin_z)
+        self._scene.add_mesh_simple(
+            "/wall/membrane",
+            to_scene(fin_vertices[:, :2], fin_z),
+            fin_faces,
+            color=colors.MEMBRANE,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        tubes.on_click(self._on_wall_click)
+
+    def _draw_frame(self) -> None:
+        robot = self.robot
+        for i, (centre, size) in enumerate(frame_bars_mm(robot)):
+            self._scene.add_box(
+                f"/frame/bar{i}",
+                color=colors.FRAME,
+                dimensions=(length_to_scene(size[0]), length_to_scene(size[1]), 0.03),
+                position=tuple(to_scene(centre, -5.0)),
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+        offsets = {0: ("top-right", -1, -1), 1: ("bottom-right", -1, 1), 2: ("bottom-left", 1, 1)}
+        for i, anchor in enumerate(robot.anchors_mm):
+            name = f"P{i + 1}"
+            self._scene.add_icosphere(
+                f"/frame/anchor{i + 1}",
+                radius=0.03,
+                color=colors.ANCHOR,
+                position=tuple(to_scene(anchor, Z_CABLE_MM)),
+            )
+            placement, dx, dy = offsets.get(i, ("top-left", 1, -1))
+            self._scene.add_label(
+                f"/frame/anchor{i + 1}/label",
+                f"{name} ({'driven' if i in (1, 2) else 'passive'} L{i + 1})",
+                position=(0.04 * dx, 0.04 * dy, 0.0),
+                anchor=placement,  # type: ignore[arg-type]
+            )
+
+    def show_workspace(self, workspace: WorkspaceMap) -> float:
+        """Shade the feasible area; returns the top of the colour scale (N) for the legend."""
+        rgba, top_n = workspace_rgba(workspace)
+        w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
+        with self._lock:
+            if self._workspace is not None:
+                self._workspace.remove()
+            self._workspace = self._scene.add_image(
+                "/wall/feasible",
+                rgba,
+                render_width=length_to_scene(w),
+                render_height=length_to_scene(h),
+                format="png",
+                position=tuple(to_scene([w / 2, h / 2], Z_OVERLAY_MM)),
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+            self._workspace.on_click(self._on_wall_click)
+        return top_n
+
+    def _add_platform(
+        self, root: str, colour: colors.RGB, opacity: float | None = None
+    ) -> tuple[Any, Any]:
+        frame = self._scene.add_frame(root + "/platform", show_axes=False)
+        sx, sy, sz = (length_to_scene(v) for v in PLATFORM_SIZE_MM)
+        self._scene.add_box(
+            root + "/platform/body",
+            color=colour,
+            dimensions=(sx, sy, sz),
+            position=(0.0, 0.0, sz / 2),
+            opacity=opacity,
+            cast_shadow=False,
+        )
+        self._scene.add_camera_frustum(
+            root + "/platform/camera",
+            fov=math.radians(60),
+            aspect=4 / 3,
+            scale=0.06,
+            thickness=0.003,
+            color=(20, 20, 20),
+            wxyz=_LOOK_AT_WALL,
+            position=(0.0, 0.0, -0.001),
+        )
+        cable_colours = self._cable_colours(preview=opacity is not None)
+        cables = self._scene.add_line_segments(
+            root + "/cables",
+            np.zeros((4, 2, 3)),
+            cable_colours,
+            thickness=0.004 if opacity is None else 0.002,
+        )
+        return frame, cables
+
+    @staticmethod
+    def _cable_colours(preview: bool) -> Array:
+        driven = colors.PREVIEW_CABLE_DRIVEN if preview else colors.CABLE_DRIVEN
+        passive = colors.PREVIEW_CABLE_PASSIVE if preview else colors.CABLE_PASSIVE
+        per_cable = np.array([passive, driven, driven, passive], dtype=np.uint8)
+        return np.repeat(per_cable[:, None, :], 2, axis=1)
+
+    def _add_lines(self, name: str, colour: colors.RGB, thickness: float) -> Any:
+        return self._scene.add_line_segments(
+            name, np.zeros((1, 2, 3)), colour, thickness=thickness, visible=False
+        )
+
+    # -- moving things -----------------------------------------------------------------------
+
+    def show_live(self, position_mm: Sequence[float] | None, fault: str | None) -> None:
+        """Put the real platform and its cables where the drive says it is."""
+        if position_mm is None:
+            return
+        p = np.asarray(position_mm, dtype=np.float64)
+        with self._server.atomic():
+            self._live_platform.position = tuple(to_scene(p, Z_CABLE_MM))
+            self._live_cables.points = _segments3(cable_segments_mm(self.robot, p), Z_CABLE_MM)
+
+    def show_ghost(self, position_mm: Sequence[float] | None) -> None:
+        """Put the animation's platform at ``position_mm``; None hides it."""
+        with self._server.atomic():
+            if position_mm is None:
+                self._ghost.visible = False
+                self._ghost_cables.visible = False
+                return
+            p = np.asarray(position_mm, dtype=np.float64)
+            self._ghost.position = tuple(to_scene(p, Z_CABLE_MM + 2))
+            self._ghost_cables.points = _segments3(cable_segments_mm(self.robot, p), Z_CABLE_MM - 2)
+            self._ghost.visible = True
+            self._ghost_cables.visible = True
+
+    @staticmethod
+    def _set_lines(handle: Any, segments_mm: Array, z_mm: float) -> None:
+        if segments_mm.shape[0] == 0:
+            handle.visible = False
+            return
+        handle.points = _segments3(segments_mm, z_mm)
+        handle.visible = True
+
+    def show_plan_path(self, waypoints_mm: Array, bad_segments: Sequence[int] = ()) -> None:
+        """The planned path through the waypoints, with offending segments in red."""
+        segments = polyline_segments(waypoints_mm)
+        bad = [i for i in bad_segments if 0 <= i < segments.shape[0]]
+        with self._server.atomic():
+            self._set_lines(self._planned, segments, Z_PATH_MM)
+            self._set_lines(self._bad, segments[bad] if bad else segments[:0], Z_PATH_MM + 1)
+
+    def show_measured_path(self, points_mm: Array) -> None:
+        """The path the platform really took (live), side by side with the planned one."""
+        self._set_lines(self._measured, polyline_segments(points_mm), Z_PATH_MM + 2)
+
+    def show_replayed_path(self, points_mm: Array) -> None:
+        """A past run's measured path (replay), over the planned one."""
+        self._set_lines(self._replayed, polyline_segments(points_mm), Z_PATH_MM + 2)
+
+    def show_waypoints(self, points_mm: Array, labels: Sequence[str], selected: int | None) -> None:
+        """One marker per waypoint (batched), numbered labels, the selected one highlighted."""
+        points = np.asarray(points_mm, dtype=np.float64).reshape(-1, 2)
+        n = points.shape[0]
+        colours = np.tile(np.array(colors.WAYPOINT, dtype=np.uint8), (max(n, 1), 1))
+        if selected is not None and 0 <= selected < n:
+            colours[selected] = colors.WAYPOINT_SELECTED
+        with self._lock, self._server.atomic():
+            if n != self._marker_count:
+                self._rebuild_markers(n)
+            if n:
+                self._markers.batched_positions = to_scene(points, Z_MARKER_MM).astype(np.float32)
+                self._markers.batched_colors = colours[:n]
+            self._show_labels(points, labels)
+
+    def _rebuild_markers(self, n: int) -> None:
+        if self._markers is not None:
+            self._markers.remove()
+            self._markers = None
+        self._marker_count = n
+        if n == 0:
+            return
+        vertices, faces = _sphere_mesh(length_to_scene(MARKER_RADIUS_MM))
+        self._markers = self._scene.add_batched_meshes_simple(
+            "/waypoints/markers",
+            vertices,
+            faces,
+            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+            batched_positions=np.zeros((n, 3)),
+            batched_colors=np.tile(np.array(colors.WAYPOINT, dtype=np.uint8), (n, 1)),
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        self._markers.on_click(self._on_marker_click)
+        self._markers.on_drag(self._on_marker_drag)
+
+    def _show_labels(self, points: Array, labels: Sequence[str]) -> None:
+        wanted = min(points.shape[0], MAX_LABELS)
+        while len(self._labels) > wanted:
+            self._labels.pop().remove()
+        for i in range(wanted):
+            text = f"{i + 1} {labels[i]}" if i < len(labels) else str(i + 1)
+            position = tuple(to_scene(points[i], Z_MARKER_MM) + np.array([0.02, 0.02, 0.0]))
+            if i < len(self._labels):
+                self._labels[i].text = text
+                self._labels[i].position = position
+            else:
+                self._labels.append(
+                    self._scene.add_label(
+                        f"/waypoints/label{i}", text, position=position, anchor="bottom-left"
+                    )
+                )
+
+    # -- pointer input -----------------------------------------------------------------------
+
+    def on_wall_click(self, callback: WallClick) -> None:
+        self._wall_click = callback
+
+    def on_marker_click(self, callback: MarkerClick) -> None:
+        self._marker_click = callback
+
+    def on_marker_drag(self, callback: MarkerDrag) -> None:
+        self._marker_drag = callback
+
+    def _on_wall_click(self, event: Any) -> None:
+        if self._wall_click is None:
+            return
+        try:
+            x_mm, y_mm = wall_point_mm(event.ray_origin, event.ray_direction)
+        except ClickError as exc:
+            event.client.add_notification(
+                "Click not used", str(exc), color="yellow", auto_close_seconds=6.0
+            )
+            return
+        self._wall_click(event.client, x_mm, y_mm)
+
+    def _on_marker_click(self, event: Any) -> None:
+        if self._marker_click is not None and event.instance_index is not None:
+            self._marker_click(event.client, int(event.instance_index))
+
+    def _on_marker_drag(self, event: Any) -> None:
+        if self._marker_drag is None or event.instance_index is None:
+            return
+        point: tuple[float, float] | None
+        try:
+            camera = np.asarray(event.client.camera.position, dtype=np.float64)
+            direction = np.asarray(event.end_position, dtype=np.float64) - camera
+            point = wall_point_mm(camera, direction)
+        except ClickError:
+            point = None
+        index = int(event.instance_index)
+        if point is not None and event.phase in ("start", "update"):
+            self.move_marker(index, point)
+        self._marker_drag(event.client, index, str(event.phase), point)
+
+    def move_marker(self, index: int, point_mm: tuple[float, float]) -> None:
+        """Move one marker while it is dragged (the draft changes when the drag ends)."""
+        with self._lock:
+            if self._markers is None or not 0 <= index < self._marker_count:
+                return
+            positions = np.array(self._markers.batched_positions, dtype=np.float32)
+            positions[index] = to_scene(point_mm, Z_MARKER_MM)
+            self._markers.batched_positions = positions
+            if index < len(self._labels):
+                self._labels[index].position = tuple(
+                    to_scene(point_mm, Z_MARKER_MM) + np.array([0.02, 0.02, 0.0])
+                )

@@ -1,0 +1,111 @@
+"""Geometry of the boiler wall and the robot, built with numpy (no viser here).
+
+Everything is in wall millimetres (x right, y up, z out of the wall towards the viewer);
+``app.scene.units`` converts to scene units. The membrane wall is a row of vertical tubes
+whose crowns sit ``TUBE_CLEARANCE_MM`` behind the plane z = 0 in which the platform and its
+cables move and in which clicks are intersected.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.scene.colors import INFEASIBLE_RGBA, margin_colors
+from cdpr_core import RobotConfig, WorkspaceMap
+
+Array = NDArray[np.float64]
+
+TUBE_CLEARANCE_MM = 15.0  # gap between the tube crowns and the cable plane
+WALL_BORDER_MM = 250.0  # how far the drawn wall extends beyond the frame
+TUBE_SEGMENTS = 18
+
+
+def wall_extent_mm(robot: RobotConfig) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of the drawn wall, mm."""
+    b = WALL_BORDER_MM
+    return -b, robot.frame_width_mm + b, -b, robot.frame_height_mm + b
+
+
+def tube_centres_x_mm(robot: RobotConfig) -> Array:
+    """x of every tube axis across the drawn wall, one tube pitch apart, (n,) mm."""
+    x_min, x_max, _, _ = wall_extent_mm(robot)
+    pitch = robot.tube_pitch_mm
+    first = np.ceil(x_min / pitch) * pitch + pitch / 2
+    return np.arange(first, x_max - pitch / 2 + 1e-9, pitch)
+
+
+def tube_axis_z_mm(robot: RobotConfig) -> float:
+    """z of the tube axes: their crowns are TUBE_CLEARANCE_MM behind the plane z = 0."""
+    return -(TUBE_CLEARANCE_MM + robot.tube_diameter_mm / 2)
+
+
+def cylinder_mesh(
+    radius: float, height: float, segments: int = TUBE_SEGMENTS
+) -> tuple[Array, NDArray[np.uint32]]:
+    """An open cylinder along +y from 0 to ``height``: vertices (2s, 3), faces (2s, 3)."""
+    angle = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    ring = np.stack([radius * np.sin(angle), np.zeros(segments), radius * np.cos(angle)], axis=1)
+    top = ring + np.array([0.0, height, 0.0])
+    vertices = np.concatenate([ring, top])
+    i = np.arange(segments)
+    j = (i + 1) % segments
+    # Counter-clockwise seen from outside, so the outward side is the front.
+    faces = np.concatenate(
+        [np.stack([i, j, j + segments], axis=1), np.stack([i, j + segments, i + segments], axis=1)]
+    ).astype(np.uint32)
+    return vertices, faces
+
+
+def rectangle_mesh(
+    x_min: float, x_max: float, y_min: float, y_max: float, z: float
+) -> tuple[Array, NDArray[np.uint32]]:
+    """A rectangle in the plane z facing +z: vertices (4, 3), faces (2, 3)."""
+    vertices = np.array(
+        [[x_min, y_min, z], [x_max, y_min, z], [x_max, y_max, z], [x_min, y_max, z]],
+        dtype=np.float64,
+    )
+    return vertices, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+
+
+def frame_bars_mm(robot: RobotConfig) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The frame's four sides as (centre (x, y), size (w, h)) mm; bars are 40 mm square."""
+    w, h, t = robot.frame_width_mm, robot.frame_height_mm, 40.0
+    return [
+        ((w / 2, -t / 2), (w + 2 * t, t)),  # bottom
+        ((w / 2, h + t / 2), (w + 2 * t, t)),  # top
+        ((-t / 2, h / 2), (t, h)),  # left
+        ((w + t / 2, h / 2), (t, h)),  # right
+    ]
+
+
+def cable_segments_mm(robot: RobotConfig, platform_mm: Array) -> Array:
+    """Segments from each anchor to the platform, (4, 2, 2) mm, ordered L1..L4."""
+    p = np.asarray(platform_mm, dtype=np.float64).reshape(2)
+    anchors = robot.anchors_mm
+    return np.stack([anchors, np.broadcast_to(p, anchors.shape)], axis=1)
+
+
+def polyline_segments(points_mm: Array) -> Array:
+    """Consecutive points (N, 2) as segments (N - 1, 2, 2); empty for fewer than 2 points."""
+    p = np.asarray(points_mm, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] < 2:
+        return np.zeros((0, 2, 2))
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def workspace_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float]:
+    """The workspace map as an image (ny, nx, 4), top row first, and the colour scale's top, N.
+
+    Feasible cells are coloured by their tension margin (0 N at the bottom of the scale,
+    the map's 95th percentile at the top); the others are a faint red.
+    """
+    margin = workspace.tension_margin_n
+    feasible = workspace.feasible
+    top = float(np.percentile(margin[feasible], 95)) if feasible.any() else 1.0
+    top = max(top, 1.0)
+    rgba = np.empty((*margin.shape, 4), dtype=np.uint8)
+    rgba[..., :3] = margin_colors(margin / top)
+    rgba[..., 3] = 150
+    rgba[~feasible] = INFEASIBLE_RGBA
+    return rgba[::-1].copy(), top  # rows of the map go up in y; an image's go down

@@ -1,0 +1,181 @@
+"""Fixtures for the scene: services on temporary folders, a fake dispatcher and drive,
+a started Scene on a free loopback port, and a stand-in for a viser client."""
+
+from __future__ import annotations
+
+import shutil
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.errors import ConflictError
+from app.main import build_services
+from app.services import Services
+from app.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+@dataclass
+class Note:
+    title: str
+    body: str
+    color: str | None
+
+
+@dataclass
+class FakeClient:
+    """What the scene needs of a viser ClientHandle: notifications (and a camera)."""
+
+    notes: list[Note] = field(default_factory=list)
+
+    def add_notification(self, title: str, body: str, **kwargs: Any) -> None:
+        self.notes.append(Note(title, body, kwargs.get("color")))
+
+    @property
+    def last(self) -> Note:
+        return self.notes[-1]
+
+
+@dataclass(frozen=True)
+class FakeRun:
+    run_id: str
+    plan_id: str
+    mission_name: str
+    state: str = "queued"
+    progress: float = 0.0
+    reason: str | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.state in ("queued", "running", "paused")
+
+
+class FakeDrive:
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def enable(self) -> None:
+        self.calls.append("enable")
+
+    def home(self) -> None:
+        self.calls.append("home")
+
+    def fault_reset(self) -> None:
+        self.calls.append("fault_reset")
+
+    def quick_stop(self, reason: str = "") -> None:
+        self.calls.append("quick_stop")
+
+    def telemetry(self) -> Any:
+        class T:
+            state = "operation_enabled"
+
+            def to_dict(self) -> dict[str, Any]:
+                return {"state": "operation_enabled", "x_mm": 1000.0, "y_mm": 1000.0}
+
+        return T()
+
+
+class FakeDispatcher:
+    """Records what it is asked; one run at a time, like the real one."""
+
+    def __init__(self) -> None:
+        self.dispatched: list[Any] = []
+        self.estops = 0
+        self.commands: list[tuple[str, str]] = []
+        self.run: FakeRun | None = None
+        self.snapshot_value: dict[str, Any] = {"drive": {"state": "switch_on_disabled"}}
+        self.lock = threading.Lock()
+
+    def dispatch(self, plan: Any, move_to_start: bool = True) -> FakeRun:
+        if self.run is not None and self.run.active:
+            raise ConflictError(f"run {self.run.run_id} is {self.run.state}: one run at a time")
+        self.dispatched.append(plan)
+        self.run = FakeRun(f"run{len(self.dispatched)}", plan.plan_id, plan.mission.name)
+        return self.run
+
+    def current_run(self) -> FakeRun | None:
+        return self.run if self.run is not None and self.run.active else None
+
+    def get_run(self, run_id: str) -> FakeRun:
+        assert self.run is not None and self.run.run_id == run_id
+        return self.run
+
+    def _command(self, name: str, run_id: str) -> FakeRun:
+        self.commands.append((name, run_id))
+        assert self.run is not None
+        return self.run
+
+    def pause(self, run_id: str) -> FakeRun:
+        return self._command("pause", run_id)
+
+    def resume(self, run_id: str) -> FakeRun:
+        return self._command("resume", run_id)
+
+    def abort(self, run_id: str) -> FakeRun:
+        return self._command("abort", run_id)
+
+    def emergency_stop(self) -> None:
+        self.estops += 1
+
+    def list_runs(self, limit: int = 50, offset: int = 0) -> list[FakeRun]:
+        return [] if self.run is None else [self.run]
+
+    def events(self, run_id: str) -> list[dict[str, Any]]:
+        return [{"t_s": 0.0, "kind": "state", "message": "queued"}]
+
+    def telemetry(self, run_id: str) -> list[dict[str, Any]]:
+        return [
+            {"t_s": 10.0 + 0.1 * i, "x_mm": 1000.0 + i, "y_mm": 800.0, "phase": "mission"}
+            for i in range(20)
+        ]
+
+    def snapshot(self) -> dict[str, Any]:
+        return self.snapshot_value
+
+
+@pytest.fixture
+def settings(tmp_path: Path) -> Settings:
+    missions = tmp_path / "missions"
+    missions.mkdir()
+    shutil.copy(ROOT / "missions" / "robot.json", missions / "robot.json")
+    shutil.copy(ROOT / "missions" / "paper_example.json", missions / "paper_example.json")
+    return Settings(
+        data_dir=tmp_path / "data",
+        missions_dir=missions,
+        api_tokens={"op-token": "operator", "view-token": "viewer"},
+        clock="simulated",
+        enable_scene=True,
+        viser_port=0,
+    )
+
+
+@pytest.fixture
+def services(settings: Settings) -> Services:
+    built = build_services(settings)
+    built.dispatcher = FakeDispatcher()
+    built.drive = FakeDrive()
+    return built
+
+
+@pytest.fixture
+def scene(services: Services) -> Iterator[Any]:
+    from app.scene import Scene
+
+    started = Scene(services)
+    started.start()
+    services.scene = started
+    try:
+        yield started
+    finally:
+        started.stop()
+
+
+@pytest.fixture
+def client() -> FakeClient:
+    return FakeClient()

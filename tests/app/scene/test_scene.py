@@ -1,0 +1,183 @@
+"""The Scene's operator actions, with a real viser server on loopback and a fake dispatcher."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from app.scene.units import MM_PER_UNIT
+from tests.app.scene.conftest import FakeClient
+
+
+def ray_to(x_mm: float, y_mm: float, eye: tuple[float, float, float] = (1.3, 0.4, 2.5)) -> Any:
+    target = np.array([x_mm / MM_PER_UNIT, y_mm / MM_PER_UNIT, 0.0])
+    direction = target - np.array(eye)
+    return np.array(eye), direction / np.linalg.norm(direction)
+
+
+def click(scene: Any, client: FakeClient, x_mm: float, y_mm: float) -> None:
+    """A click on the wall as viser delivers it: a ray, no hit point."""
+    origin, direction = ray_to(x_mm, y_mm)
+    event = SimpleNamespace(ray_origin=tuple(origin), ray_direction=tuple(direction), client=client)
+    scene.view._on_wall_click(event)
+
+
+def test_the_scene_listens_on_loopback_only(scene: Any) -> None:
+    assert scene.server.get_host() == "127.0.0.1"
+    assert scene.port > 0
+    assert b"<html" in scene.client_html()[:2000].lower()
+
+
+def test_a_click_on_the_wall_adds_a_waypoint_at_that_point(scene: Any, client: FakeClient) -> None:
+    click(scene, client, 1234.5, 876.5)
+    waypoint = scene.state()["draft"]["waypoints"][0]
+    assert math.hypot(waypoint["x_mm"] - 1234.5, waypoint["y_mm"] - 876.5) < 1e-6
+    assert scene.state()["selected"] == 0
+    assert client.notes == []
+
+
+def test_a_click_outside_the_feasible_area_is_refused_with_the_reason(
+    scene: Any, client: FakeClient
+) -> None:
+    click(scene, client, 150.0, 150.0)
+    assert scene.state()["draft"]["waypoints"] == []
+    assert client.last.title == "Waypoint refused"
+    assert "below the 5 N minimum" in client.last.body
+
+
+def test_edits_from_the_panel_are_validated_and_undoable(scene: Any, client: FakeClient) -> None:
+    click(scene, client, 1000.0, 800.0)
+    scene.edit_waypoint(client, "dwell_s", float("nan"))
+    assert "finite" in client.last.body
+    scene.edit_waypoint(client, "label", "tube 3")
+    assert scene.state()["draft"]["waypoints"][0]["label"] == "tube 3"
+    scene.undo(client)
+    assert scene.state()["draft"]["waypoints"][0]["label"] == "D1"
+    scene.redo(client)
+    assert scene.state()["draft"]["waypoints"][0]["label"] == "tube 3"
+    scene.set_profile(client, v_max_mm_s=-3.0)
+    assert "v_max must be" in client.last.body
+
+
+def test_a_dragged_marker_moves_its_waypoint_when_released(scene: Any, client: FakeClient) -> None:
+    click(scene, client, 1000.0, 800.0)
+    scene.drag_waypoint(client, 0, "start", (1000.0, 800.0))
+    scene.drag_waypoint(client, 0, "update", (1100.0, 850.0))
+    assert scene.state()["draft"]["waypoints"][0]["x_mm"] == 1000.0  # not until released
+    scene.drag_waypoint(client, 0, "end", (1100.0, 850.0))
+    assert scene.state()["draft"]["waypoints"][0]["x_mm"] == 1100.0
+    scene.drag_waypoint(client, 0, "end", (20.0, 20.0))
+    assert "keep-out band" in client.last.body
+    assert scene.state()["draft"]["waypoints"][0]["x_mm"] == 1100.0
+
+
+def test_plan_then_dispatch_sends_exactly_the_previewed_plan(
+    scene: Any, client: FakeClient, services: Any
+) -> None:
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.dispatch(client)
+    assert "Plan preview first" in client.last.body
+    scene.plan(client)
+    preview = scene.state()["preview"]
+    assert preview["feasible"] and preview["dispatchable"]
+    assert services.plans.get(preview["plan_id"]).plan_id == preview["plan_id"]
+    scene.dispatch(client)
+    (sent,) = services.dispatcher.dispatched
+    assert sent.plan_id == preview["plan_id"]
+
+
+def test_a_changed_draft_must_be_planned_again(
+    scene: Any, client: FakeClient, services: Any
+) -> None:
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.plan(client)
+    click(scene, client, 900.0, 900.0)
+    assert not scene.state()["preview"]["dispatchable"]
+    scene.dispatch(client)
+    assert "changed since the preview" in client.last.body
+    assert services.dispatcher.dispatched == []
+
+
+def test_an_infeasible_plan_is_drawn_with_its_violations_and_not_dispatched(
+    scene: Any, client: FakeClient, services: Any
+) -> None:
+    click(scene, client, 300.0, 1000.0)
+    click(scene, client, 1700.0, 1000.0)
+    scene.set_profile(client, kind="trapezoid", v_max_mm_s=5000.0, a_max_mm_s2=50000.0)
+    scene.plan(client)
+    preview = scene.state()["preview"]
+    assert not preview["feasible"]
+    assert preview["violations"] and "segment 1" in preview["violations"][0]
+    assert client.last.title == "Plan is infeasible"
+    assert scene.view._bad.visible
+    scene.dispatch(client)
+    assert "breaks" in client.last.body
+    assert services.dispatcher.dispatched == []
+
+
+def test_run_and_drive_commands_reach_the_services(
+    scene: Any, client: FakeClient, services: Any
+) -> None:
+    scene.run_command(client, "Pause")
+    assert "no run is active" in client.last.body
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.plan(client)
+    scene.dispatch(client)
+    for command in ("Pause", "Resume", "Abort"):
+        scene.run_command(client, command)
+    assert [c for c, _ in services.dispatcher.commands] == ["pause", "resume", "abort"]
+    for command in ("Enable", "Home", "Fault reset"):
+        scene.drive_command(client, command)
+    assert services.drive.calls == ["enable", "home", "fault_reset"]
+    scene.emergency_stop(client)
+    assert services.dispatcher.estops == 1
+
+
+def test_the_emergency_stop_falls_back_on_the_drive(
+    scene: Any, client: FakeClient, services: Any
+) -> None:
+    def broken() -> None:
+        raise RuntimeError("dispatcher thread is dead")
+
+    services.dispatcher.emergency_stop = broken
+    scene.emergency_stop(client)
+    assert services.drive.calls == ["quick_stop"]
+
+
+def test_save_open_and_replay_missions(scene: Any, client: FakeClient, services: Any) -> None:
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.save_mission(client, "east wall")
+    assert "letters, digits" in client.last.body
+    scene.save_mission(client, "east_wall")
+    assert client.last.title == "Mission saved"
+    assert services.missions.get("east_wall").mission is not None
+    scene.save_mission(client, "paper_example")
+    assert "exists already" in client.last.body
+    scene.open_mission(client, "paper_example", replay=True)
+    state = scene.state()
+    assert state["draft"]["name"] == "paper_example"
+    assert len(state["draft"]["waypoints"]) == 6
+    assert state["preview"]["dispatchable"]
+    assert state["animation"]["playing"]
+    scene.open_mission(client, "missing")
+    assert "no mission named 'missing'" in client.last.body
+
+
+def test_the_live_state_moves_the_platform_and_lists_the_run(scene: Any, services: Any) -> None:
+    services.dispatcher.snapshot_value = {
+        "drive": {"state": "operation_enabled", "homed": True, "x_mm": 800.0, "y_mm": 900.0},
+        "run": {"run_id": "r1", "state": "running", "progress": 0.5, "mission_name": "m"},
+    }
+    state = scene._feed.poll_once()
+    assert state is not None and state.position_mm == (800.0, 900.0)
+    assert scene.view._live_platform.position == pytest.approx((0.8, 0.9, 0.006))
+    assert "50%" in scene.panel.status.content
+    assert "r1" in scene.panel.events.content

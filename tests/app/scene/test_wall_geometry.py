@@ -1,0 +1,64 @@
+"""The wall's geometry: tubes one pitch apart, cables to the anchors, the feasible overlay."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.scene.colors import INFEASIBLE_RGBA, margin_colors, margin_legend_html
+from app.scene.wall_geometry import (
+    cable_segments_mm,
+    cylinder_mesh,
+    polyline_segments,
+    tube_axis_z_mm,
+    tube_centres_x_mm,
+    wall_extent_mm,
+    workspace_rgba,
+)
+from cdpr_core import RobotConfig, workspace_map
+
+
+def test_tubes_stand_one_pitch_apart_across_the_whole_wall(robot: RobotConfig) -> None:
+    xs = tube_centres_x_mm(robot)
+    x_min, x_max, _, _ = wall_extent_mm(robot)
+    assert np.diff(xs) == pytest.approx(np.full(xs.size - 1, robot.tube_pitch_mm))
+    assert xs[0] - robot.tube_pitch_mm / 2 >= x_min - 1e-9
+    assert xs[-1] + robot.tube_pitch_mm / 2 <= x_max + 1e-9
+    assert xs.size >= (robot.frame_width_mm // robot.tube_pitch_mm)
+    # The tube crowns stay behind the plane the platform moves in.
+    assert tube_axis_z_mm(robot) + robot.tube_diameter_mm / 2 < 0
+
+
+def test_the_tube_mesh_is_a_closed_ring_of_quads() -> None:
+    vertices, faces = cylinder_mesh(0.03, 2.0, segments=12)
+    assert vertices.shape == (24, 3)
+    assert faces.shape == (24, 3)
+    assert faces.max() == 23
+    assert np.hypot(vertices[:, 0], vertices[:, 2]) == pytest.approx(np.full(24, 0.03))
+
+
+def test_cables_run_from_each_anchor_to_the_platform(robot: RobotConfig) -> None:
+    segments = cable_segments_mm(robot, np.array([700.0, 900.0]))
+    assert segments.shape == (4, 2, 2)
+    assert segments[:, 0].tolist() == robot.anchors_mm.tolist()
+    assert (segments[:, 1] == [700.0, 900.0]).all()
+    assert polyline_segments(np.zeros((1, 2))).shape == (0, 2, 2)
+    assert polyline_segments(np.arange(8.0).reshape(4, 2)).shape == (3, 2, 2)
+
+
+def test_the_overlay_colours_feasible_cells_and_marks_the_rest(robot: RobotConfig) -> None:
+    ws = workspace_map(robot, 50.0)
+    rgba, top = workspace_rgba(ws)
+    assert rgba.shape == (ws.y_mm.size, ws.x_mm.size, 4)
+    assert top > 0
+    # The image's first row is the top of the wall (largest y).
+    flipped = rgba[::-1]
+    assert (flipped[~ws.feasible] == INFEASIBLE_RGBA).all()
+    assert (flipped[ws.feasible][:, 3] == 150).all()
+    assert "0 N" in margin_legend_html(top, 74.0)
+
+
+def test_the_colour_scale_is_clipped_and_ends_at_its_extremes() -> None:
+    ends = margin_colors(np.array([-1.0, 0.0, 1.0, 7.0, np.nan]))
+    assert ends[0].tolist() == ends[1].tolist() == ends[4].tolist() == [68, 1, 84]
+    assert ends[2].tolist() == ends[3].tolist() == [253, 231, 37]

@@ -1,0 +1,24 @@
+"""The drive: a small protocol a real CiA 402 / EtherCAT drive could implement, and a
+simulator built the way a real drive behaves (see docs/drive.md)."""
+
+from app.drive.faults import EMCY_CODES, Fault, FaultCode, FaultKind
+from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
+from app.drive.simulator import SimulatedDrive, SimulatorConfig
+from app.drive.state_machine import Command, DriveState
+from app.drive.winch import ServoTuning
+
+__all__ = [
+    "EMCY_CODES",
+    "Command",
+    "Drive",
+    "DriveEvent",
+    "DriveState",
+    "DriveTelemetry",
+    "DriveTrace",
+    "Fault",
+    "FaultCode",
+    "FaultKind",
+    "ServoTuning",
+    "SimulatedDrive",
+    "SimulatorConfig",
+]

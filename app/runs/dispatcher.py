@@ -1,0 +1,710 @@
+"""Run a plan on the drive, one run at a time, and record everything that happens.
+
+The dispatcher owns the drive loop: every tick it streams the next setpoints (a little
+ahead, as a fieldbus master would), lets the drive run ``tick_s`` of control cycles
+(``drive.sync``), and records what came back: state changes, faults, a capture at each
+dwell, telemetry decimated to about 50 Hz. With ``clock="realtime"`` a thread paces the
+ticks to the wall clock; with ``clock="simulated"`` it runs them as fast as the CPU allows
+(or a test calls ``tick`` itself without starting the thread).
+
+Commands (pause, resume, abort, emergency stop) take effect at once on the drive; the loop
+notices their consequences. Every public method is safe to call from any thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from app.drive.protocol import Drive, DriveTelemetry, DriveTrace
+from app.drive.state_machine import POWERED, DriveState
+from app.errors import ConflictError
+from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
+from app.runs.program import Piece, Program, plan_leg
+from app.runs.report import build_report
+from app.runs.store import RunStore
+from cdpr_core import Plan, RobotConfig
+
+log = logging.getLogger("cdpr.dispatcher")
+Clock = Literal["realtime", "simulated"]
+R = RunState
+
+
+@dataclass
+class _Run:
+    """The active run, as the loop sees it (guarded by the dispatcher's lock)."""
+
+    run_id: str
+    plan: Plan
+    program: Program
+    created_at: str
+    decel_mm_s2: float
+    captures: dict[int, dict[str, Any]]  # mission sample -> the defect captured there
+    state: RunState = R.QUEUED
+    started_at: str | None = None
+    ended_at: str | None = None
+    reason: str | None = None
+    progress: float = 0.0
+    base: int = 0  # the drive's setpoints_received when the current program began streaming
+    last_offset: int | None = None  # stream offset of the last setpoint the drive ran
+    stream_ended: bool = False
+    resume_pending: bool = False
+    closing: str | None = None  # once ended: "disable" or "release" when the drive is at rest
+    t0_s: float = 0.0
+    done_since_s: float | None = None
+    captured: set[int] = field(default_factory=set)
+
+    def info(self) -> RunInfo:
+        return RunInfo(
+            run_id=self.run_id,
+            plan_id=self.plan.plan_id,
+            mission_name=self.plan.mission.name,
+            state=self.state,
+            progress=self.progress,
+            created_at=self.created_at,
+            started_at=self.started_at,
+            ended_at=self.ended_at,
+            reason=self.reason,
+        )
+
+
+def _xy(point: Any) -> list[float] | None:
+    if point is None or not np.isfinite(point).all():
+        return None
+    return [float(point[0]), float(point[1])]
+
+
+class Dispatcher:
+    """Dispatches plans to a drive and keeps the run record (see the module docstring)."""
+
+    def __init__(
+        self,
+        drive: Drive,
+        store: RunStore,
+        robot: RobotConfig,
+        clock: Clock = "realtime",
+        *,
+        tick_s: float | None = None,
+        start_tolerance_mm: float = 0.5,
+        lookahead_s: float = 0.1,
+        telemetry_rate_hz: float = 50.0,
+        settle_mm: float = 0.05,
+        settle_timeout_s: float = 1.0,
+    ) -> None:
+        if clock not in ("realtime", "simulated"):
+            raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
+        self.drive = drive
+        self.store = store
+        self.robot = robot
+        self.clock: Clock = clock
+        # Real time: 50 ticks per second (telemetry and commands every 20 ms); simulated:
+        # longer ticks, because the per-tick overhead is what costs there.
+        self.tick_s = tick_s if tick_s is not None else (0.02 if clock == "realtime" else 0.2)
+        self.start_tolerance_mm = start_tolerance_mm
+        self.lookahead_s = lookahead_s
+        self.telemetry_rate_hz = telemetry_rate_hz
+        self.settle_mm = settle_mm
+        self.settle_timeout_s = settle_timeout_s
+        self.recovered: list[RunInfo] = []
+        self._lock = threading.RLock()
+        self._changed = threading.Condition(self._lock)
+        self._active: _Run | None = None
+        self._disable_at_rest = False
+        self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
+        self._last_error = ""
+
+    # --- lifecycle -------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Mark runs a dead process left active as interrupted, then start the loop thread."""
+        with self._lock:
+            if self._thread is not None:
+                return
+            self.recovered = self.store.mark_interrupted()
+            for info in self.recovered:
+                log.warning("run %s was interrupted: %s", info.run_id, info.reason)
+            self._stopping.clear()
+            self._thread = threading.Thread(target=self._loop, name="cdpr-dispatcher", daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        """Stop the loop; a run still active decelerates along the path and is interrupted."""
+        thread = self._thread
+        if thread is None:
+            self._shutdown()
+            return
+        self._stopping.set()
+        with self._changed:
+            self._changed.notify_all()
+        thread.join(timeout_s)
+        self._thread = None
+
+    def tick(self) -> None:
+        """One loop step in the caller's thread (for tests and tools, with the loop stopped)."""
+        if self._thread is not None:
+            raise ConflictError("the dispatcher's loop is running: it ticks by itself")
+        self._tick(idle_sync=True)
+
+    # --- dispatching and commands ----------------------------------------------------
+
+    def dispatch(self, plan: Plan, move_to_start: bool = True) -> RunInfo:
+        """Queue ``plan`` (the arrays the operator previewed) to run next; ConflictError in
+        words when a run is active, the drive is not ready, or the platform is elsewhere and
+        ``move_to_start`` is False."""
+        with self._lock:
+            if self._active is not None:
+                run = self._active
+                what = "is still stopping" if run.state not in ACTIVE_STATES else f"is {run.state}"
+                raise ConflictError(
+                    f"run {run.run_id} {what}: one run at a time; wait for it to end or abort it",
+                    run_id=run.run_id,
+                )
+            self._check_plan(plan)
+            telemetry = self.drive.telemetry()
+            self._check_drive(telemetry)
+            here = telemetry.reference_position_mm
+            if here is None:
+                raise ConflictError("the drive cannot tell where the platform is: home it")
+            start = plan.position_mm[0]
+            distance = float(np.hypot(*(start - np.asarray(here))))
+            pieces = []
+            if distance > self.start_tolerance_mm:
+                if not move_to_start:
+                    raise ConflictError(
+                        f"the platform is at ({here[0]:.1f}, {here[1]:.1f}) mm, {distance:.1f} mm "
+                        f"from the mission start ({start[0]:.1f}, {start[1]:.1f}) mm: move it "
+                        "there first, or dispatch with move_to_start",
+                        distance_mm=distance,
+                    )
+                approach = plan_leg(self.robot, plan.mission, np.asarray(here), start, "approach")
+                pieces.append(Piece(approach, "approach", 1, approach.t_s.size))
+            pieces.append(Piece(plan, "mission", 0, plan.t_s.size))
+            run = _Run(
+                run_id=uuid.uuid4().hex,
+                plan=plan,
+                program=Program(pieces),
+                created_at=utc_now(),
+                decel_mm_s2=self._stop_decel(pieces),
+                captures={d["sample"]: d for d in _defects(plan)},
+            )
+            self.store.create_run(
+                run.info(), plan.summary(), plan.mission.to_json(), _defects(plan)
+            )
+            approach_words = (
+                f"; approach of {distance:.1f} mm from ({here[0]:.1f}, {here[1]:.1f}) mm first"
+                if len(pieces) > 1
+                else ""
+            )
+            self._record(
+                run,
+                "state",
+                f"queued plan {plan.plan_id} ({plan.mission.name}){approach_words}",
+                {"state": str(R.QUEUED), "approach_mm": distance if len(pieces) > 1 else 0.0},
+            )
+            self._active = run
+            self._changed.notify_all()
+            return run.info()
+
+    def pause(self, run_id: str) -> RunInfo:
+        """Decelerate along the path and hold; the run is paused."""
+        with self._lock:
+            run = self._require_active(run_id, "pause")
+            if run.state is not R.RUNNING:
+                raise ConflictError(f"run {run_id} is {run.state}: only a running run can pause")
+            if not run.resume_pending:
+                self.drive.halt()
+            run.resume_pending = False
+            self._set_state(run, R.PAUSED, "paused by the operator")
+            return run.info()
+
+    def resume(self, run_id: str) -> RunInfo:
+        """Continue a paused run from where it stopped (rejoining the path if it stopped
+        between waypoints)."""
+        with self._lock:
+            run = self._require_active(run_id, "resume")
+            if run.state is not R.PAUSED:
+                raise ConflictError(f"run {run_id} is {run.state}: only a paused run can resume")
+            run.resume_pending = True
+            self._set_state(run, R.RUNNING, "resumed by the operator")
+            self._changed.notify_all()
+            return run.info()
+
+    def abort(self, run_id: str) -> RunInfo:
+        """Decelerate to rest along the path at the maximum deceleration, then disable."""
+        with self._lock:
+            run = self._require_active(run_id, "abort")
+            self._stop_run(run, R.ABORTED, "aborted by the operator")
+            return run.info()
+
+    def emergency_stop(self) -> None:
+        """Accepted in every state, from every client, with or without a run."""
+        with self._lock:
+            run = self._active
+            self.drive.quick_stop("emergency stop")
+            if run is not None and run.state in ACTIVE_STATES:
+                self._stop_run(run, R.ABORTED, "emergency stop")
+            elif run is not None:
+                run.closing = "disable"
+                self._record(run, "command", "emergency stop (the run had already ended)", {})
+            if self._active is None:  # no run owns the drive: disable it once at rest
+                if self.drive.telemetry().at_rest:
+                    self.drive.disable()
+                else:
+                    self._disable_at_rest = True
+            self._changed.notify_all()
+
+    # --- reading ---------------------------------------------------------------------
+
+    def current_run(self) -> RunInfo | None:
+        with self._lock:
+            return None if self._active is None else self._active.info()
+
+    def get_run(self, run_id: str) -> RunInfo:
+        with self._lock:
+            if self._active is not None and self._active.run_id == run_id:
+                return self._active.info()
+        return self.store.get_run(run_id)
+
+    def list_runs(self, limit: int = 50, offset: int = 0) -> list[RunInfo]:
+        """Newest first."""
+        runs = self.store.list_runs(limit, offset)
+        active = self.current_run()
+        if active is None:
+            return runs
+        return [active if r.run_id == active.run_id else r for r in runs]
+
+    def events(self, run_id: str) -> list[dict[str, Any]]:
+        return self.store.events(run_id)
+
+    def telemetry(self, run_id: str) -> list[dict[str, Any]]:
+        return self.store.telemetry(run_id)
+
+    def report(self, run_id: str) -> dict[str, Any]:
+        info = self.get_run(run_id)
+        return build_report(
+            info,
+            self.store.run_record(run_id),
+            self.store.events(run_id),
+            self.store.telemetry(run_id),
+        )
+
+    def snapshot(self) -> dict[str, Any]:
+        """The live state for a telemetry stream: drive, platform, cables, run."""
+        telemetry = self.drive.telemetry()
+        run = self.current_run()
+        return {
+            "at": utc_now(),
+            "drive": telemetry.to_dict(),
+            "run_id": None if run is None else run.run_id,
+            "run_state": None if run is None else str(run.state),
+            "progress": None if run is None else run.progress,
+            "run": None if run is None else run.to_dict(),
+        }
+
+    def wait(self, run_id: str, timeout_s: float = 30.0) -> RunInfo:
+        """Block until ``run_id`` has ended and released the drive (for tests and tools)."""
+        deadline = time.monotonic() + timeout_s
+        with self._changed:
+            while self._active is not None and self._active.run_id == run_id:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"run {run_id} is still {self._active.state}")
+                self._changed.wait(min(left, 0.1))
+        return self.get_run(run_id)
+
+    # --- checks ----------------------------------------------------------------------
+
+    def _check_plan(self, plan: Plan) -> None:
+        if plan.robot != self.robot:
+            raise ConflictError(
+                f"plan {plan.plan_id} was made for a different robot than the one connected: "
+                "plan the mission again"
+            )
+        if plan.violations:
+            raise ConflictError(
+                f"plan {plan.plan_id} is infeasible ({len(plan.violations)} violation(s), "
+                f"first: {plan.violations[0].message}): it cannot be dispatched"
+            )
+
+    @staticmethod
+    def _check_drive(telemetry: DriveTelemetry) -> None:
+        state = telemetry.state
+        if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
+            what = (
+                f" ({telemetry.fault.code}: {telemetry.fault.message})" if telemetry.fault else ""
+            )
+            raise ConflictError(
+                f"the drive is in {state}{what}: reset the fault, enable the drive, then home it",
+                drive_state=str(state),
+            )
+        if state is not DriveState.OPERATION_ENABLED:
+            raise ConflictError(
+                f"the drive is {state} but not enabled: enable it, then home it",
+                drive_state=str(state),
+            )
+        if not telemetry.homed:
+            raise ConflictError(
+                "the drive is enabled but not homed: home it first", drive_state=str(state)
+            )
+        if not telemetry.at_rest:
+            raise ConflictError("the platform is still moving: dispatch when it is at rest")
+
+    def _stop_decel(self, pieces: list[Piece]) -> float:
+        """The quick-stop deceleration: the mission's a_max (the robot's cable acceleration
+        limit when the profile has none), and never below any segment's own deceleration,
+        so a stop along a segment ends before its end."""
+        a_max = pieces[-1].plan.mission.profile.a_max_mm_s2
+        decel = self.robot.cable_accel_max_mm_s2 if a_max is None else a_max
+        for piece in pieces:
+            for seg in piece.plan.segments:
+                decel = max(decel, seg.accel_mm_s2)
+        return float(decel)
+
+    def _require_active(self, run_id: str, action: str) -> _Run:
+        run = self._active
+        if run is not None and run.run_id == run_id and run.state in ACTIVE_STATES:
+            return run
+        info = self.get_run(run_id)  # NotFoundError when unknown
+        raise ConflictError(f"run {run_id} is {info.state}: it cannot {action}", run_id=run_id)
+
+    # --- the loop --------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        next_at = time.monotonic()
+        while not self._stopping.is_set():
+            if self.clock == "realtime":
+                next_at += self.tick_s
+                delay = next_at - time.monotonic()
+                if delay > 0:
+                    self._stopping.wait(delay)
+                elif delay < -1.0:  # fell far behind (a suspended process): do not burst
+                    next_at = time.monotonic()
+            else:
+                with self._changed:
+                    while not self._needs_ticks() and not self._stopping.is_set():
+                        self._changed.wait(0.1)
+            if self._stopping.is_set():
+                break
+            self._tick(idle_sync=self.clock == "realtime")
+        self._shutdown()
+
+    def _needs_ticks(self) -> bool:
+        return self._active is not None or self._disable_at_rest
+
+    def _tick(self, idle_sync: bool) -> None:
+        try:
+            with self._lock:
+                run = self._active
+                if run is not None:
+                    if run.state is R.QUEUED:
+                        self._begin(run)
+                    self._feed(run)
+                elif not (idle_sync or self._disable_at_rest):
+                    return
+                cycles = max(1, round(self.tick_s * self.drive.telemetry().control_rate_hz))
+            trace = self.drive.sync(cycles)
+            with self._lock:
+                self._absorb(trace)
+        except Exception as exc:  # keep the loop alive; the run ends with the reason
+            if repr(exc) != self._last_error:  # once per distinct error, not 50 times a second
+                log.exception("dispatcher tick failed")
+                self._last_error = repr(exc)
+            with self._lock:
+                run = self._active
+                if run is not None:
+                    # The loop cannot be trusted to bring the run to rest: stop the drive,
+                    # end the run and free the slot at once.
+                    try:
+                        self.drive.quick_stop(f"internal error: {exc}")
+                    finally:
+                        if run.state in ACTIVE_STATES:
+                            self._end(
+                                run, R.FAULTED, f"internal error in the dispatcher: {exc}", None
+                            )
+                        self._release()
+
+    def _begin(self, run: _Run) -> None:
+        telemetry = self.drive.telemetry()
+        try:
+            self._check_drive(telemetry)
+            self.drive.configure(run.plan.control_rate_hz, run.decel_mm_s2)
+        except (ConflictError, ValueError) as exc:
+            self._end(run, R.FAULTED, f"the run could not start: {exc}", "release")
+            return
+        run.base = self.drive.telemetry().setpoints_received
+        run.t0_s = telemetry.t_s
+        run.started_at = utc_now()
+        self._set_state(run, R.RUNNING, "started")
+
+    def _feed(self, run: _Run) -> None:
+        if run.state is not R.RUNNING or run.closing is not None:
+            return
+        telemetry = self.drive.telemetry()
+        if telemetry.state is not DriveState.OPERATION_ENABLED:
+            return
+        if run.resume_pending:
+            if not (telemetry.at_rest and telemetry.motion == "hold"):
+                return  # still decelerating from the pause
+            here = np.asarray(telemetry.reference_position_mm)
+            try:
+                run.program = run.program.remainder(
+                    run.last_offset, here, self.robot, run.plan.mission
+                )
+            except ConflictError as exc:
+                self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", "release")
+                return
+            run.base, run.last_offset = telemetry.setpoints_received, None
+            run.stream_ended = run.resume_pending = False
+            if run.program.pieces and run.program.pieces[0].kind == "rejoin":
+                leg = run.program.pieces[0].plan
+                self._record(
+                    run,
+                    "info",
+                    f"rejoining the path: {leg.segments[0].length_mm:.1f} mm to the end of the "
+                    "interrupted segment",
+                    {"rejoin_mm": leg.segments[0].length_mm},
+                )
+        rate = telemetry.control_rate_hz
+        want = round((self.tick_s + self.lookahead_s) * rate) - telemetry.buffered_setpoints
+        try:
+            if want > 0 and not run.program.exhausted:
+                self.drive.stream_setpoints(run.program.next_block(want))
+            if run.program.exhausted and not run.stream_ended:
+                self.drive.end_stream()
+                run.stream_ended = True
+        except ConflictError:
+            pass  # the drive changed state under us; _absorb sees it and ends the run
+
+    def _absorb(self, trace: DriveTrace) -> None:
+        telemetry = trace.telemetry
+        run = self._active
+        if run is None:
+            if self._disable_at_rest and telemetry.at_rest:
+                self.drive.disable()
+                self._disable_at_rest = False
+            return
+        for event in trace.events:
+            kind = "fault" if event.kind == "fault" else "drive"
+            self._record(
+                run, kind, event.message, {"drive_event": event.kind, **event.data}, event.t_s
+            )
+        self._absorb_samples(run, trace)
+        self._advance(run, telemetry)
+
+    def _absorb_samples(self, run: _Run, trace: DriveTrace) -> None:
+        """Progress, captures and decimated telemetry from the cycles of one sync."""
+        k = trace.cycles
+        offsets = trace.sequence - run.base
+        streamed = (trace.sequence >= 0) & (offsets >= 0) & (offsets < run.program.total)
+        phase = np.full(k, "hold", dtype=object)
+        sample = np.full(k, -1, dtype=np.int64)
+        target = trace.reference_position_mm.copy()
+        if streamed.any():
+            rows = np.flatnonzero(streamed)
+            run.last_offset = int(offsets[rows[-1]])
+            index, samples = run.program.locate(offsets[rows])
+            for i in np.unique(index).tolist():
+                piece = run.program.pieces[i]
+                mine = rows[index == i]
+                picked = samples[index == i]
+                phase[mine] = piece.kind
+                target[mine] = piece.plan.position_mm[picked]
+                if piece.kind == "mission":
+                    sample[mine] = picked
+        phase[~streamed] = trace.motion[~streamed]  # hold, ramp, extrapolate or brake
+        mission_rows = np.flatnonzero(sample >= 0)
+        if mission_rows.size:
+            n = run.plan.t_s.size
+            run.progress = max(run.progress, float(sample[mission_rows].max()) / max(n - 1, 1))
+            pending = [c for c in run.captures if c not in run.captured]
+            for row in mission_rows[np.isin(sample[mission_rows], pending)].tolist():
+                self._capture(run, trace, row, int(sample[row]))
+        decimate = max(1, round(trace.telemetry.control_rate_hz / self.telemetry_rate_hz))
+        keep = np.flatnonzero(trace.cycle % decimate == 0)
+        numbers = np.column_stack(
+            [
+                trace.position_mm,
+                target,
+                trace.cable_length_mm,
+                trace.setpoint_mm,
+                trace.tension_n,
+                trace.following_error_mm,
+            ]
+        )[keep]
+        numbers[~np.isfinite(numbers)] = np.nan  # SQLite stores NaN as NULL
+        rows_out = [
+            (t, str(ph), None if s < 0 else s, str(st), *values)
+            for t, ph, s, st, values in zip(
+                (trace.t_s[keep] - run.t0_s).tolist(),
+                phase[keep].tolist(),
+                sample[keep].tolist(),
+                trace.state[keep].tolist(),
+                numbers.tolist(),
+                strict=True,
+            )
+        ]
+        last = trace.position_mm[-1]
+        last_xy = None if not np.isfinite(last).all() else (float(last[0]), float(last[1]))
+        if last_xy is None:
+            drive_xy = trace.drive_position_mm[-1]
+            last_xy = (float(drive_xy[0]), float(drive_xy[1]))
+        self.store.add_telemetry(run.run_id, rows_out, run.progress, last_xy)
+
+    def _capture(self, run: _Run, trace: DriveTrace, row: int, sample: int) -> None:
+        """The camera's shot at a dwell: where the sensors say the platform is."""
+        if sample in run.captured:
+            return
+        run.captured.add(sample)
+        defect = run.captures[sample]
+        measured = _xy(trace.position_mm[row])
+        target = defect["target_mm"]
+        error = None if measured is None else math.dist(measured, target)
+        t_s = float(trace.t_s[row] - run.t0_s)
+        words = "no position (sensors)" if error is None else f"{error:.2f} mm from the target"
+        self._record(
+            run,
+            "capture",
+            f"capture at {defect['label']}: {words}",
+            {
+                "waypoint": defect["waypoint"],
+                "label": defect["label"],
+                "target_mm": target,
+                "measured_mm": measured,
+                "error_mm": error,
+                "t_s": t_s,
+                "sample": sample,
+            },
+            trace.t_s[row],
+        )
+
+    def _advance(self, run: _Run, telemetry: DriveTelemetry) -> None:
+        """End the run when the drive says so, complete it, or release the drive."""
+        if run.state in (R.RUNNING, R.PAUSED):
+            if telemetry.state is not DriveState.OPERATION_ENABLED:
+                self._end(run, R.FAULTED, _drive_trouble(telemetry), "release")
+            elif (
+                run.state is R.RUNNING
+                and not run.resume_pending
+                and run.program.exhausted
+                and run.last_offset == run.program.total - 1
+                and telemetry.motion == "hold"
+            ):
+                if run.done_since_s is None:
+                    run.done_since_s = telemetry.t_s
+                settled = telemetry.at_rest and max(map(abs, telemetry.following_error_mm)) < (
+                    self.settle_mm
+                )
+                if settled or telemetry.t_s - run.done_since_s >= self.settle_timeout_s:
+                    self._complete(run, telemetry)
+        at_rest = telemetry.at_rest or telemetry.state not in POWERED
+        if run.state not in ACTIVE_STATES and run.closing is not None and at_rest:
+            if run.closing == "disable":
+                self.drive.disable()
+                self._record(run, "drive", "at rest: drive disabled", {})
+            self._release()
+
+    def _complete(self, run: _Run, telemetry: DriveTelemetry) -> None:
+        run.progress = 1.0
+        end = run.plan.position_mm[-1]
+        reached = None if telemetry.position_mm is None else list(telemetry.position_mm)
+        error = None if reached is None else math.dist(reached, end)
+        words = "unknown" if error is None else f"{error:.2f} mm"
+        self._end(run, R.COMPLETED, f"completed: final position error {words}", "release")
+        self._record(
+            run,
+            "info",
+            "final position",
+            {"target_mm": _xy(end), "reached_mm": reached, "error_mm": error},
+        )
+
+    def _stop_run(self, run: _Run, state: RunState, reason: str) -> None:
+        if run.state is R.QUEUED:
+            self._end(run, state, f"{reason} before it started", None)
+            self._release()
+            return
+        self.drive.quick_stop(reason)
+        self._end(run, state, reason, "disable")
+
+    def _shutdown(self) -> None:
+        """The console is stopping: stop an active run along the path and record it."""
+        with self._lock:
+            run = self._active
+            if run is None:
+                return
+            if run.state in ACTIVE_STATES:
+                self._stop_run(run, R.INTERRUPTED, "the console stopped during the run")
+        for _ in range(500):  # a few seconds of ticks at most, to come to rest and disable
+            with self._lock:
+                if self._active is None:
+                    return
+            if self.clock == "realtime":
+                time.sleep(self.tick_s)
+            self._tick(idle_sync=True)
+
+    # --- recording -------------------------------------------------------------------
+
+    def _set_state(self, run: _Run, state: RunState, reason: str) -> None:
+        previous = run.state
+        run.state = state
+        run.reason = reason
+        self.store.update_run(run.info())
+        self._record(run, "state", reason, {"previous": str(previous), "state": str(state)})
+
+    def _end(self, run: _Run, state: RunState, reason: str, closing: str | None) -> None:
+        run.ended_at = utc_now()
+        run.closing = closing
+        self._set_state(run, state, reason)
+
+    def _release(self) -> None:
+        self._active = None
+        self._changed.notify_all()
+
+    def _record(
+        self,
+        run: _Run,
+        kind: str,
+        message: str,
+        data: dict[str, Any],
+        drive_t_s: float | None = None,
+    ) -> None:
+        t_s = None
+        if run.started_at is not None:
+            t_s = float(
+                (drive_t_s if drive_t_s is not None else self.drive.telemetry().t_s) - run.t0_s
+            )
+        self.store.add_event(run.run_id, kind, message, data, t_s)
+
+
+def _drive_trouble(telemetry: DriveTelemetry) -> str:
+    if telemetry.fault is not None:
+        return f"drive fault {telemetry.fault.code}: {telemetry.fault.message}"
+    if telemetry.stop_reason:
+        return f"drive quick stop: {telemetry.stop_reason}"
+    return f"the drive left operation_enabled during the run (now {telemetry.state})"
+
+
+def _defects(plan: Plan) -> list[dict[str, Any]]:
+    """Waypoints with a dwell: the camera captures at the middle of each dwell."""
+    out = []
+    for j, wp in enumerate(plan.waypoints):
+        if wp.dwell_s <= 0:
+            continue
+        arrival, departure = int(plan.arrival_sample[j]), int(plan.departure_sample[j])
+        out.append(
+            {
+                "waypoint": j,
+                "label": wp.label or f"waypoint {j + 1}",
+                "target_mm": [float(wp.x_mm), float(wp.y_mm)],
+                "dwell_s": float(wp.dwell_s),
+                "sample": (arrival + departure) // 2,
+            }
+        )
+    return out

@@ -1,0 +1,63 @@
+"""The inspection report of a run: per defect, where the camera was when it captured."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from app.runs.models import RunInfo
+
+
+def build_report(
+    info: RunInfo,
+    record: dict[str, Any],
+    events: list[dict[str, Any]],
+    telemetry: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """Per defect (a waypoint with a dwell): target, reached position, error, capture time;
+    a defect the run never reached is listed as missed."""
+    captures = {e["data"]["waypoint"]: e for e in events if e["kind"] == "capture"}
+    defects = []
+    for defect in record["defects"]:
+        event = captures.get(defect["waypoint"])
+        entry = {
+            "waypoint": defect["waypoint"],
+            "label": defect["label"],
+            "target_mm": defect["target_mm"],
+            "dwell_s": defect["dwell_s"],
+            "status": "missed",
+            "reached_mm": None,
+            "error_mm": None,
+            "captured_at": None,
+            "t_s": None,
+        }
+        if event is not None:
+            data = event["data"]
+            entry.update(
+                status="captured" if data["measured_mm"] is not None else "no position",
+                reached_mm=data["measured_mm"],
+                error_mm=data["error_mm"],
+                captured_at=event["at"],
+                t_s=data["t_s"],
+            )
+        defects.append(entry)
+    errors = [d["error_mm"] for d in defects if d["error_mm"] is not None]
+    path_errors = [
+        math.hypot(row["x_mm"] - row["target_x_mm"], row["y_mm"] - row["target_y_mm"])
+        for row in telemetry
+        if row["phase"] == "mission" and row["x_mm"] is not None and row["target_x_mm"] is not None
+    ]
+    return {
+        "run": info.to_dict(),
+        "plan_id": info.plan_id,
+        "mission_name": info.mission_name,
+        "duration_planned_s": record["plan_summary"].get("duration_s"),
+        "defects": defects,
+        "n_defects": len(defects),
+        "n_captured": sum(d["status"] == "captured" for d in defects),
+        "max_capture_error_mm": max(errors) if errors else None,
+        "mean_capture_error_mm": sum(errors) / len(errors) if errors else None,
+        "max_path_error_mm": max(path_errors) if path_errors else None,
+        "faults": [e["data"] for e in events if e["kind"] == "fault"],
+        "last_position_mm": record["last_position_mm"],
+    }

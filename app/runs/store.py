@@ -1,0 +1,393 @@
+"""The run record: every run, its state changes, faults, captures and telemetry, in SQL.
+
+SQLite by default (a file path, or a URL ``sqlite:///relative/path``,
+``sqlite:////absolute/path``, ``sqlite://`` for memory). The SQL is plain (no engine
+specific types), so another database could sit behind the same methods; only the
+``sqlite`` scheme has a driver here.
+
+Durability: WAL journal, and every write is committed when it happens, so a process that
+dies loses nothing it recorded (``synchronous=NORMAL``: an operating-system crash or a power
+cut may lose the last few transactions). One connection, shared by the threads under a lock.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sqlite3
+import threading
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from app.errors import NotFoundError
+from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
+
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS schema_info (version INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+    run_id TEXT PRIMARY KEY,
+    plan_id TEXT NOT NULL,
+    mission_name TEXT NOT NULL,
+    state TEXT NOT NULL,
+    progress REAL NOT NULL DEFAULT 0,
+    created_at TEXT NOT NULL,
+    started_at TEXT,
+    ended_at TEXT,
+    reason TEXT,
+    plan_summary TEXT NOT NULL,
+    mission_json TEXT NOT NULL,
+    defects TEXT NOT NULL,
+    last_x_mm REAL,
+    last_y_mm REAL
+);
+CREATE TABLE IF NOT EXISTS run_events (
+    event_id INTEGER PRIMARY KEY AUTOINCREMENT,
+    run_id TEXT NOT NULL REFERENCES runs (run_id),
+    at TEXT NOT NULL,
+    t_s REAL,
+    kind TEXT NOT NULL,
+    message TEXT NOT NULL,
+    data TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS run_events_by_run ON run_events (run_id, event_id);
+CREATE TABLE IF NOT EXISTS run_telemetry (
+    run_id TEXT NOT NULL REFERENCES runs (run_id),
+    t_s REAL NOT NULL,
+    phase TEXT NOT NULL,
+    sample INTEGER,
+    drive_state TEXT NOT NULL,
+    x_mm REAL,
+    y_mm REAL,
+    target_x_mm REAL,
+    target_y_mm REAL,
+    l1_mm REAL,
+    l2_mm REAL,
+    l3_mm REAL,
+    l4_mm REAL,
+    l2_setpoint_mm REAL,
+    l3_setpoint_mm REAL,
+    t2_n REAL,
+    t3_n REAL,
+    following_error_l2_mm REAL,
+    following_error_l3_mm REAL
+);
+CREATE INDEX IF NOT EXISTS run_telemetry_by_run ON run_telemetry (run_id, t_s);
+"""
+
+TELEMETRY_COLUMNS = (
+    "t_s",
+    "phase",
+    "sample",
+    "drive_state",
+    "x_mm",
+    "y_mm",
+    "target_x_mm",
+    "target_y_mm",
+    "l1_mm",
+    "l2_mm",
+    "l3_mm",
+    "l4_mm",
+    "l2_setpoint_mm",
+    "l3_setpoint_mm",
+    "t2_n",
+    "t3_n",
+    "following_error_l2_mm",
+    "following_error_l3_mm",
+)
+
+_RUN_COLUMNS = (
+    "run_id, plan_id, mission_name, state, progress, created_at, started_at, ended_at, reason"
+)
+
+
+def sqlite_target(url_or_path: str | os.PathLike[str]) -> str:
+    """The sqlite3 database argument for a path or a ``sqlite://`` URL."""
+    if isinstance(url_or_path, os.PathLike):
+        return os.fspath(url_or_path)
+    text = str(url_or_path)
+    if "://" not in text:
+        return text
+    scheme, rest = text.split("://", 1)
+    if scheme != "sqlite":
+        raise ValueError(
+            f"unsupported database URL scheme {scheme!r}: this build stores runs in SQLite "
+            "(sqlite:///relative/path, sqlite:////absolute/path or sqlite:// for memory)"
+        )
+    if rest in ("", "/", "/:memory:"):
+        return ":memory:"
+    if not rest.startswith("/"):
+        raise ValueError(f"a sqlite URL needs three slashes before the path, got {text!r}")
+    return rest[1:]
+
+
+def _clean(value: Any) -> Any:
+    """JSON has no NaN: store it as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def _dumps(value: Any) -> str:
+    return json.dumps(_clean(value), separators=(",", ":"), allow_nan=False)
+
+
+class RunStore:
+    """Runs, their events and telemetry, in one SQL database (see the module docstring)."""
+
+    def __init__(self, url_or_path: str | os.PathLike[str]) -> None:
+        target = sqlite_target(url_or_path)
+        if target != ":memory:":
+            Path(target).parent.mkdir(parents=True, exist_ok=True)
+        self.location = target
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(target, check_same_thread=False)
+        self._db.row_factory = sqlite3.Row
+        with self._lock:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("PRAGMA foreign_keys=ON")
+            self._db.executescript(_SCHEMA)
+            if self._db.execute("SELECT COUNT(*) FROM schema_info").fetchone()[0] == 0:
+                self._db.execute("INSERT INTO schema_info VALUES (?)", (SCHEMA_VERSION,))
+            self._db.commit()
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    # --- writing ---------------------------------------------------------------------
+
+    def create_run(
+        self,
+        info: RunInfo,
+        summary: dict[str, Any],
+        mission_json: str,
+        defects: list[dict[str, Any]],
+    ) -> None:
+        with self._lock:
+            self._db.execute(
+                f"INSERT INTO runs ({_RUN_COLUMNS}, plan_summary, mission_json, defects) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    info.run_id,
+                    info.plan_id,
+                    info.mission_name,
+                    str(info.state),
+                    info.progress,
+                    info.created_at,
+                    info.started_at,
+                    info.ended_at,
+                    info.reason,
+                    _dumps(summary),
+                    mission_json,
+                    _dumps(defects),
+                ),
+            )
+            self._db.commit()
+
+    def update_run(self, info: RunInfo) -> None:
+        """Write the run's state, progress, times and reason."""
+        with self._lock:
+            self._db.execute(
+                "UPDATE runs SET state = ?, progress = ?, started_at = ?, ended_at = ?, "
+                "reason = ? WHERE run_id = ?",
+                (
+                    str(info.state),
+                    info.progress,
+                    info.started_at,
+                    info.ended_at,
+                    info.reason,
+                    info.run_id,
+                ),
+            )
+            self._db.commit()
+
+    def add_event(
+        self,
+        run_id: str,
+        kind: str,
+        message: str,
+        data: dict[str, Any] | None = None,
+        t_s: float | None = None,
+        at: str | None = None,
+    ) -> None:
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO run_events (run_id, at, t_s, kind, message, data) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (run_id, at or utc_now(), t_s, kind, message, _dumps(data or {})),
+            )
+            self._db.commit()
+
+    def add_telemetry(
+        self,
+        run_id: str,
+        rows: Sequence[Sequence[Any]],
+        progress: float,
+        last_position_mm: tuple[float, float] | None,
+    ) -> None:
+        """Append telemetry rows (TELEMETRY_COLUMNS order) and the run's progress, at once."""
+        placeholders = ", ".join("?" * (len(TELEMETRY_COLUMNS) + 1))
+        with self._lock:
+            if rows:
+                self._db.executemany(
+                    f"INSERT INTO run_telemetry (run_id, {', '.join(TELEMETRY_COLUMNS)}) "
+                    f"VALUES ({placeholders})",
+                    [(run_id, *row) for row in rows],
+                )
+            if last_position_mm is None:
+                self._db.execute(
+                    "UPDATE runs SET progress = ? WHERE run_id = ?", (progress, run_id)
+                )
+            else:
+                self._db.execute(
+                    "UPDATE runs SET progress = ?, last_x_mm = ?, last_y_mm = ? WHERE run_id = ?",
+                    (progress, *last_position_mm, run_id),
+                )
+            self._db.commit()
+
+    def mark_interrupted(self) -> list[RunInfo]:
+        """Runs left active by a process that died: interrupted, with their last position."""
+        with self._lock:
+            marks = ", ".join("?" * len(ACTIVE_STATES))
+            rows = self._db.execute(
+                f"SELECT {_RUN_COLUMNS}, last_x_mm, last_y_mm FROM runs WHERE state IN ({marks})",
+                [str(s) for s in ACTIVE_STATES],
+            ).fetchall()
+            out = []
+            for row in rows:
+                last = self._db.execute(
+                    "SELECT MAX(at) FROM run_events WHERE run_id = ?", (row["run_id"],)
+                ).fetchone()[0]
+                if row["last_x_mm"] is None:
+                    where = "its position is unknown"
+                    position = None
+                else:
+                    position = [row["last_x_mm"], row["last_y_mm"]]
+                    where = f"last known position ({position[0]:.1f}, {position[1]:.1f}) mm"
+                reason = (
+                    f"the console stopped while the run was {row['state']} "
+                    f"(last record {last or row['created_at']}); {where}"
+                )
+                now = utc_now()
+                self._db.execute(
+                    "UPDATE runs SET state = ?, ended_at = ?, reason = ? WHERE run_id = ?",
+                    (str(RunState.INTERRUPTED), now, reason, row["run_id"]),
+                )
+                self._db.execute(
+                    "INSERT INTO run_events (run_id, at, t_s, kind, message, data) "
+                    "VALUES (?, ?, NULL, 'state', ?, ?)",
+                    (
+                        row["run_id"],
+                        now,
+                        reason,
+                        _dumps(
+                            {
+                                "previous": row["state"],
+                                "state": str(RunState.INTERRUPTED),
+                                "last_position_mm": position,
+                                "last_record_at": last,
+                            }
+                        ),
+                    ),
+                )
+                out.append(row["run_id"])
+            self._db.commit()
+        return [self.get_run(run_id) for run_id in out]
+
+    # --- reading ---------------------------------------------------------------------
+
+    def get_run(self, run_id: str) -> RunInfo:
+        with self._lock:
+            row = self._db.execute(
+                f"SELECT {_RUN_COLUMNS} FROM runs WHERE run_id = ?", (run_id,)
+            ).fetchone()
+        if row is None:
+            raise NotFoundError(f"no run {run_id!r}", run_id=run_id)
+        return _info(row)
+
+    def list_runs(self, limit: int = 50, offset: int = 0) -> list[RunInfo]:
+        """Newest first."""
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT {_RUN_COLUMNS} FROM runs ORDER BY created_at DESC, rowid DESC "
+                "LIMIT ? OFFSET ?",
+                (max(0, int(limit)), max(0, int(offset))),
+            ).fetchall()
+        return [_info(row) for row in rows]
+
+    def run_record(self, run_id: str) -> dict[str, Any]:
+        """The plan summary, the mission as dispatched, the defects and the last position."""
+        with self._lock:
+            row = self._db.execute(
+                "SELECT plan_summary, mission_json, defects, last_x_mm, last_y_mm FROM runs "
+                "WHERE run_id = ?",
+                (run_id,),
+            ).fetchone()
+        if row is None:
+            raise NotFoundError(f"no run {run_id!r}", run_id=run_id)
+        last = None if row["last_x_mm"] is None else [row["last_x_mm"], row["last_y_mm"]]
+        return {
+            "plan_summary": json.loads(row["plan_summary"]),
+            "mission": json.loads(row["mission_json"]),
+            "defects": json.loads(row["defects"]),
+            "last_position_mm": last,
+        }
+
+    def events(self, run_id: str, kinds: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """The run's events, oldest first: seq, at, t_s, kind, message, data."""
+        self.get_run(run_id)
+        query = "SELECT event_id, at, t_s, kind, message, data FROM run_events WHERE run_id = ?"
+        params: list[Any] = [run_id]
+        if kinds is not None:
+            wanted = list(kinds)
+            query += f" AND kind IN ({', '.join('?' * len(wanted))})"
+            params += wanted
+        with self._lock:
+            rows = self._db.execute(query + " ORDER BY event_id", params).fetchall()
+        return [
+            {
+                "seq": row["event_id"],
+                "at": row["at"],
+                "t_s": row["t_s"],
+                "kind": row["kind"],
+                "message": row["message"],
+                "data": json.loads(row["data"]),
+            }
+            for row in rows
+        ]
+
+    def telemetry(self, run_id: str, limit: int | None = None) -> list[dict[str, Any]]:
+        """The run's decimated telemetry, oldest first (the first ``limit`` rows if given)."""
+        self.get_run(run_id)
+        query = f"SELECT {', '.join(TELEMETRY_COLUMNS)} FROM run_telemetry WHERE run_id = ? "
+        query += "ORDER BY rowid"
+        params: list[Any] = [run_id]
+        if limit is not None:
+            query += " LIMIT ?"
+            params.append(int(limit))
+        with self._lock:
+            rows = self._db.execute(query, params).fetchall()
+        return [dict(row) for row in rows]
+
+
+def _info(row: sqlite3.Row) -> RunInfo:
+    return RunInfo(
+        run_id=row["run_id"],
+        plan_id=row["plan_id"],
+        mission_name=row["mission_name"],
+        state=RunState(row["state"]),
+        progress=float(row["progress"]),
+        created_at=row["created_at"],
+        started_at=row["started_at"],
+        ended_at=row["ended_at"],
+        reason=row["reason"],
+    )

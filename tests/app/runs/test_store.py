@@ -1,0 +1,110 @@
+"""The run record: SQLite in WAL mode, safe across threads, interrupted runs found on start."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+from pathlib import Path
+
+import pytest
+
+from app.errors import NotFoundError
+from app.runs import RunInfo, RunState, RunStore
+from app.runs.store import TELEMETRY_COLUMNS, sqlite_target
+
+
+def _info(run_id: str, state: RunState = RunState.RUNNING, created: str = "2026-01-01") -> RunInfo:
+    return RunInfo(run_id, "plan-1", "mission", state, 0.0, created, None, None, None)
+
+
+def _create(store: RunStore, run_id: str, **kwargs) -> None:
+    store.create_run(_info(run_id, **kwargs), {"plan_id": "plan-1"}, '{"name": "m"}', [])
+
+
+@pytest.mark.parametrize(
+    ("url", "target"),
+    [
+        ("sqlite:///data/runs.sqlite3", "data/runs.sqlite3"),
+        ("sqlite:////var/lib/cdpr/runs.sqlite3", "/var/lib/cdpr/runs.sqlite3"),
+        ("sqlite://", ":memory:"),
+        ("runs.sqlite3", "runs.sqlite3"),
+        (Path("a/b.sqlite3"), "a/b.sqlite3"),
+    ],
+)
+def test_paths_and_urls_name_the_database(url, target) -> None:
+    assert sqlite_target(url) == target
+
+
+def test_other_databases_are_refused_in_words() -> None:
+    with pytest.raises(ValueError, match="unsupported database URL scheme 'postgresql'"):
+        sqlite_target("postgresql://db.example/runs")
+    with pytest.raises(ValueError, match="three slashes"):
+        sqlite_target("sqlite://relative.db")
+
+
+def test_the_file_is_in_wal_mode_and_holds_what_was_written(tmp_path: Path) -> None:
+    path = tmp_path / "sub" / "runs.sqlite3"
+    store = RunStore(f"sqlite:///{path}")
+    _create(store, "r1")
+    store.add_event("r1", "state", "started", {"value": float("nan")}, t_s=0.0)
+    store.close()
+    with sqlite3.connect(path) as raw:
+        assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    reopened = RunStore(path)
+    assert reopened.get_run("r1").state is RunState.RUNNING
+    assert reopened.events("r1")[0]["data"] == {"value": None}  # JSON has no NaN
+    reopened.close()
+
+
+def test_unknown_runs_are_not_found(store: RunStore) -> None:
+    with pytest.raises(NotFoundError, match="no run 'x'"):
+        store.get_run("x")
+    with pytest.raises(NotFoundError):
+        store.events("x")
+    with pytest.raises(NotFoundError):
+        store.telemetry("x")
+
+
+def test_newest_first_with_limit_and_offset(store: RunStore) -> None:
+    for i, created in enumerate(["2026-01-01", "2026-01-03", "2026-01-02"]):
+        _create(store, f"r{i}", created=created)
+    assert [r.run_id for r in store.list_runs()] == ["r1", "r2", "r0"]
+    assert [r.run_id for r in store.list_runs(limit=1, offset=1)] == ["r2"]
+
+
+def test_threads_can_write_at_the_same_time(store: RunStore) -> None:
+    _create(store, "r1")
+    padding = [None] * (len(TELEMETRY_COLUMNS) - 4)
+
+    def write(n: int) -> None:
+        for i in range(50):
+            store.add_event("r1", "info", f"{n}-{i}")
+            row = [float(i), "mission", i, "operation_enabled", *padding]
+            store.add_telemetry("r1", [row], 0.5, None)
+
+    threads = [threading.Thread(target=write, args=(n,)) for n in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(store.events("r1")) == 400
+    assert len(store.telemetry("r1")) == 400
+
+
+def test_active_runs_left_by_a_dead_process_are_marked_interrupted(store: RunStore) -> None:
+    _create(store, "moving")
+    _create(store, "waiting", state=RunState.QUEUED)
+    _create(store, "done", state=RunState.COMPLETED)
+    row = [0.5, "mission", 10, "operation_enabled", 812.5, 1105.25]
+    row += [None] * (len(TELEMETRY_COLUMNS) - len(row))
+    store.add_telemetry("moving", [row], 0.25, (812.5, 1105.25))
+    marked = {info.run_id: info for info in store.mark_interrupted()}
+    assert set(marked) == {"moving", "waiting"}
+    moving = store.get_run("moving")
+    assert moving.state is RunState.INTERRUPTED and moving.ended_at is not None
+    assert "was running" in moving.reason and "(812.5, 1105.2) mm" in moving.reason
+    assert "position is unknown" in store.get_run("waiting").reason
+    last = store.events("moving")[-1]
+    assert last["data"]["last_position_mm"] == [812.5, 1105.25]
+    assert store.get_run("done").state is RunState.COMPLETED
+    assert store.mark_interrupted() == []

@@ -651,8 +651,8 @@ class SimulatedDrive:
         self._stop_reason = reason
         self._enter(S.QUICK_STOP_ACTIVE, reason)
         data: dict[str, object] = {"action": "quick_stop", "stopping_distance_mm": distance}
-        if code is not None:
-            data["code"] = str(code)
+        if code is not None:  # reported like a fault (an EMCY message), though not one
+            data["fault"] = Fault(code, reason, self._t_s).to_dict()
         self._emit(
             "stop",
             f"quick stop: {reason}; decelerating at {self._qs_decel:g} mm/s^2 "

@@ -346,8 +346,9 @@ class Dispatcher:
                 drive_state=str(state),
             )
         if state is not DriveState.OPERATION_ENABLED:
+            then = "" if telemetry.homed else ", then home it"
             raise ConflictError(
-                f"the drive is {state} but not enabled: enable it, then home it",
+                f"the drive is {state} but not enabled: enable it{then}",
                 drive_state=str(state),
             )
         if not telemetry.homed:
@@ -492,7 +493,7 @@ class Dispatcher:
                 self._disable_at_rest = False
             return
         for event in trace.events:
-            kind = "fault" if event.kind == "fault" else "drive"
+            kind = "fault" if "fault" in event.data else "drive"
             self._record(
                 run, kind, event.message, {"drive_event": event.kind, **event.data}, event.t_s
             )

@@ -58,6 +58,6 @@ def build_report(
         "max_capture_error_mm": max(errors) if errors else None,
         "mean_capture_error_mm": sum(errors) / len(errors) if errors else None,
         "max_path_error_mm": max(path_errors) if path_errors else None,
-        "faults": [e["data"] for e in events if e["kind"] == "fault"],
+        "faults": [e["data"]["fault"] for e in events if e["kind"] == "fault"],
         "last_position_mm": record["last_position_mm"],
     }

@@ -21,10 +21,6 @@ def _idle(dispatcher: Dispatcher) -> bool:
     return dispatcher.current_run() is None
 
 
-def _kinds(dispatcher: Dispatcher, run_id: str) -> list[str]:
-    return [e["kind"] for e in dispatcher.events(run_id)]
-
-
 def _messages(dispatcher: Dispatcher, run_id: str) -> list[str]:
     return [e["message"] for e in dispatcher.events(run_id)]
 
@@ -92,6 +88,12 @@ def test_dispatch_refuses_a_drive_that_is_not_ready(
     drive.inject_fault("power_loss")
     drive.sync(1)
     with pytest.raises(ConflictError, match="in fault .*reset the fault, enable the drive"):
+        dispatcher.dispatch(dwell_plan)
+    drive.fault_reset()
+    drive.enable()
+    drive.home()
+    drive.quick_stop()
+    with pytest.raises(ConflictError, match="is quick_stop_active but not enabled: enable it$"):
         dispatcher.dispatch(dwell_plan)
     assert store.list_runs() == []
 
@@ -287,10 +289,9 @@ def test_a_fault_during_a_run_ends_it_stops_the_motion_and_is_recorded(
     expected = DriveState.QUICK_STOP_ACTIVE if kind == "stalled_feeder" else DriveState.FAULT
     assert telemetry.state is expected
     report = dispatcher.report(run.run_id)
-    if kind == "stalled_feeder":
-        assert "drive" in _kinds(dispatcher, run.run_id)
-    else:
-        assert [f["fault"]["code"] for f in report["faults"]] == [telemetry.fault.code]
+    code = "setpoint_stream_lost" if kind == "stalled_feeder" else telemetry.fault.code
+    assert [f["code"] for f in report["faults"]] == [code]
+    assert report["faults"][0]["emcy_code"].startswith("0x") and report["faults"][0]["message"]
     assert report["n_captured"] == 2  # tubes 1 and 7 came before the fault; waypoint 3 not
     assert report["defects"][2]["status"] == "missed"
 

@@ -12,15 +12,19 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from app.api import health, missions, pages, plans
+from app.api import drive, health, missions, pages, plans, runs, telemetry
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
+from app.drive import SimulatedDrive
+from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService
+from app.runs import Dispatcher, RunStore
 from app.services import Services
 from app.settings import Settings
 from cdpr_core import RobotConfig
+from cdpr_core.allocator import tune_allocator
 
 log = logging.getLogger("cdpr")
 API_PREFIX = "/api/v1"
@@ -34,25 +38,43 @@ the `operator` role also writes, plans and moves the robot. Errors are
 
 
 def build_services(settings: Settings) -> Services:
-    """Everything the API needs, from settings alone (also used by tests and tools)."""
+    """Everything the console runs, from settings alone; the lifespan starts and stops it."""
     robot = RobotConfig.load(settings.robot_path)
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    runs = RunStore(settings.database_path)
+    drive = SimulatedDrive(robot)
     return Services(
         settings=settings,
         robot=robot,
         tokens=tokens,
         missions=MissionStore(settings.missions_dir),
         plans=PlanService(robot, settings.plan_cache_size),
+        runs=runs,
+        drive=drive,
+        dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock),
+        idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
     )
+
+
+def stop_services(services: Services) -> None:
+    """In reverse order of dependence: the scene reads everything, the dispatcher the store."""
+    if services.scene is not None:
+        services.scene.stop()
+    services.dispatcher.stop()  # an active run decelerates and is marked interrupted
+    services.runs.close()
+    services.idempotency.close()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
+    tune_allocator()  # reuse freed multi-MB plan arrays: halves planning time on a VM
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         services = build_services(settings)
         app.state.services = services
+        services.dispatcher.start()  # marks runs a dead process left active as interrupted
         if settings.enable_scene:
             from app.scene import Scene  # viser is imported only when the scene is on
 
@@ -61,9 +83,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
-            if services.scene is not None:  # first: it reads the other services
-                services.scene.stop()
-            pass
+            stop_services(services)
 
     app = FastAPI(
         title="Cable-robot inspection console",
@@ -72,7 +92,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     install_problem_handlers(app)
-    for router in (health.router, missions.router, plans.router):
+    for router in (
+        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router
+    ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)

@@ -7,6 +7,7 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 from app.drive import SimulatedDrive
@@ -57,12 +58,15 @@ def test_a_killed_run_is_interrupted_with_its_events_after_a_restart(
         env=env,
         cwd=tmp_path,
     )
+    guard = threading.Timer(60.0, child.kill)  # a hung child must not hang the test run
+    guard.start()
     try:
         run_id = child.stdout.readline().strip() if child.stdout else ""
         assert run_id, "the child process did not start its run"
         child.send_signal(signal.SIGKILL)
         child.wait(timeout=30)
     finally:
+        guard.cancel()
         if child.poll() is None:
             child.kill()
             child.wait()

@@ -90,6 +90,7 @@ class _Measured:
     position: Array
     tension: Array
     following_error: Array
+    geometry_ok: bool = True
 
 
 class SimulatedDrive:
@@ -475,12 +476,15 @@ class SimulatedDrive:
             response = None
             length23 = np.repeat(self._winch.length_mm[None, :], k, axis=0)
             setpoint, sequence = length23, np.full(k, -1, dtype=np.int64)
+        geometry_ok = True
         try:  # one call for where the cables put the platform and where it should be
             both = forward_kinematics(robot, np.vstack([length23, setpoint]), cables=(2, 3))
             drive_pos, reference_pos = both[:k], both[k:]
         except CdprError:
-            drive_pos = np.repeat(self._pos_hist[-1:], k, axis=0)
-            reference_pos = np.full((k, 2), np.nan)
+            reference_pos = self._solve(setpoint, (2, 3))
+            drive_pos = self._solve(length23, (2, 3))
+            geometry_ok = not np.isnan(drive_pos).any()
+            drive_pos = np.where(np.isnan(drive_pos), self._pos_hist[-1], drive_pos)
         anchors = robot.anchors_mm
         sensor_true = np.column_stack(
             [
@@ -512,17 +516,22 @@ class SimulatedDrive:
             position=self._estimate(sensors),
             tension=tension,
             following_error=setpoint - length23,
+            geometry_ok=geometry_ok,
         )
 
     def _estimate(self, sensors: Array) -> Array:
         """Platform position from the string pots L1, L4 (NaN where they meet no pose)."""
-        out = np.full(sensors.shape, np.nan)
-        valid = np.flatnonzero((sensors > 0).all(axis=1))
+        return self._solve(sensors, (1, 4))
+
+    def _solve(self, lengths: Array, cables: tuple[int, int]) -> Array:
+        """Forward kinematics of a cable pair, NaN on the rows whose lengths meet no pose."""
+        out = np.full(lengths.shape, np.nan)
+        valid = np.flatnonzero((lengths > 0).all(axis=1))
         for _ in range(2):  # a second try without the rows the first one refused
             if valid.size == 0:
                 break
             try:
-                out[valid] = forward_kinematics(self.robot, sensors[valid], cables=(1, 4))
+                out[valid] = forward_kinematics(self.robot, lengths[valid], cables=cables)
                 break
             except KinematicsError as exc:
                 valid = np.delete(valid, exc.samples)
@@ -535,6 +544,13 @@ class SimulatedDrive:
             for runs in self._runs.values():
                 runs[:] = 0
             return k, None
+        if not m.geometry_ok:
+            return 1, Fault(
+                FaultCode.CABLE_GEOMETRY,
+                f"the winch cable lengths L2 {m.length23[0, 0]:.1f} mm, L3 "
+                f"{m.length23[0, 1]:.1f} mm meet no pose: a cable has slipped on its drum",
+                self._t_s + 1 / self._rate_hz,
+            )
         cfg, robot, rate = self.config, self.robot, self._rate_hz
         mismatch = np.abs(m.sensors - m.sensor_true)
         checks = [

@@ -110,3 +110,11 @@ def test_the_injected_loads_are_beyond_the_limits_everywhere(robot: RobotConfig)
         accel = np.array(disturbance_for([kind], robot).external_accel_mm_s2(robot))
         tension = driven_tensions_n(robot, grid, np.broadcast_to(accel, grid.shape))
         assert check(tension).all(), kind
+
+
+def test_cable_lengths_that_meet_no_pose_are_a_fault(drive: SimulatedDrive) -> None:
+    drive._winch.place(np.array([500.0, 500.0]))  # a cable slipped: L2 + L3 < W
+    run(drive, 10)
+    fault = drive.telemetry().fault
+    assert drive.state is S.FAULT and fault is not None
+    assert fault.code is FaultCode.CABLE_GEOMETRY and "meet no pose" in fault.message

@@ -120,6 +120,14 @@ class Dispatcher:
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
         self._last_error = ""
+        # Cadence while a run is active, since start (read-only, in the snapshot): ticks run,
+        # cycles the drive ran with its setpoint buffer dry (the stream open but empty), and
+        # the worst lateness of a tick behind its wall-clock slot (realtime only).
+        self._cadence: dict[str, Any] = {
+            "run_ticks": 0,
+            "buffer_underrun_cycles": 0,
+            "max_tick_lag_s": 0.0,
+        }
 
     # --- lifecycle -------------------------------------------------------------------
 
@@ -307,7 +315,14 @@ class Dispatcher:
             "run_state": None if run is None else str(run.state),
             "progress": None if run is None else run.progress,
             "run": None if run is None else run.to_dict(),
+            "cadence": self.cadence(),
         }
+
+    def cadence(self) -> dict[str, Any]:
+        """How the loop kept pace during runs (see ``__init__``), with its tick and lookahead:
+        a tick later than ``lookahead_s`` would starve a drive that runs on wall time."""
+        with self._lock:
+            return {**self._cadence, "tick_s": self.tick_s, "lookahead_s": self.lookahead_s}
 
     def wait(self, run_id: str, timeout_s: float = 30.0) -> RunInfo:
         """Block until ``run_id`` has ended and released the drive (for tests and tools)."""
@@ -381,6 +396,7 @@ class Dispatcher:
     def _loop(self) -> None:
         next_at = time.monotonic()
         while not self._stopping.is_set():
+            lag_s = 0.0
             if self.clock == "realtime":
                 next_at += self.tick_s
                 delay = next_at - time.monotonic()
@@ -388,23 +404,26 @@ class Dispatcher:
                     self._stopping.wait(delay)
                 elif delay < -1.0:  # fell far behind (a suspended process): do not burst
                     next_at = time.monotonic()
+                lag_s = max(-delay, time.monotonic() - next_at)  # how late this tick starts
             else:
                 with self._changed:
                     while not self._needs_ticks() and not self._stopping.is_set():
                         self._changed.wait(0.1)
             if self._stopping.is_set():
                 break
-            self._tick(idle_sync=self.clock == "realtime")
+            self._tick(idle_sync=self.clock == "realtime", lag_s=lag_s)
         self._shutdown()
 
     def _needs_ticks(self) -> bool:
         return self._active is not None or self._disable_at_rest
 
-    def _tick(self, idle_sync: bool) -> None:
+    def _tick(self, idle_sync: bool, lag_s: float = 0.0) -> None:
         try:
             with self._lock:
                 run = self._active
                 if run is not None:
+                    self._cadence["run_ticks"] += 1
+                    self._cadence["max_tick_lag_s"] = max(self._cadence["max_tick_lag_s"], lag_s)
                     if run.state is R.QUEUED:
                         self._begin(run)
                     self._feed(run)
@@ -492,6 +511,8 @@ class Dispatcher:
                 self.drive.disable()
                 self._disable_at_rest = False
             return
+        dry = int(np.count_nonzero(trace.motion == "extrapolate"))  # the buffer ran dry
+        self._cadence["buffer_underrun_cycles"] += dry
         for event in trace.events:
             kind = "fault" if "fault" in event.data else "drive"
             self._record(

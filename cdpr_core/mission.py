@@ -11,7 +11,7 @@ Example (``missions/paper_example.json``)::
 from __future__ import annotations
 
 import os
-from typing import Literal, Self
+from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -31,11 +31,31 @@ _NEEDED_LIMITS = {
 
 _STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
+PAPER_EXAMPLE: dict[str, Any] = {
+    "schema_version": 1,
+    "name": "paper_example",
+    "waypoints": [
+        {"x_mm": 200, "y_mm": 1300, "label": "start"},
+        {"x_mm": 1800, "y_mm": 1250},
+        {"x_mm": 400, "y_mm": 1150},
+        {"x_mm": 1000, "y_mm": 700},
+        {"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"},
+        {"x_mm": 200, "y_mm": 1300, "label": "back at start"},
+    ],
+    "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
+    "control_rate_hz": 1000,
+}  # the paper's loop (Hong & Tan 2020, section 5), with a dwell to show the field
+
 
 class Waypoint(BaseModel):
     """A defect to visit: where, and how long the camera holds still there."""
 
-    model_config = _STRICT
+    model_config = ConfigDict(
+        **_STRICT,
+        json_schema_extra={
+            "examples": [{"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"}]
+        },
+    )
 
     x_mm: float = Field(description="x on the wall, mm from the left anchors", examples=[200.0])
     y_mm: float = Field(description="y on the wall, mm above the bottom anchors", examples=[1300.0])
@@ -53,7 +73,16 @@ class ProfileSpec(BaseModel):
     v_max and a_max, when given, limit the platform as well.
     """
 
-    model_config = _STRICT
+    model_config = ConfigDict(
+        **_STRICT,
+        json_schema_extra={
+            "examples": [
+                {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
+                {"kind": "time_optimal"},
+                {"kind": "s_curve", "v_max_mm_s": 200, "a_max_mm_s2": 133.33, "j_max_mm_s3": 500},
+            ]
+        },
+    )
 
     kind: Literal["trapezoid", "equal_thirds", "s_curve", "time_optimal"] = Field(
         description="'trapezoid' (time-optimal for v_max, a_max), 'equal_thirds' (the paper's), "
@@ -87,7 +116,7 @@ class ProfileSpec(BaseModel):
 class Mission(BaseModel):
     """A saved inspection mission. ``schema_version`` absent means the current one."""
 
-    model_config = _STRICT
+    model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [PAPER_EXAMPLE]})
 
     schema_version: int = Field(
         SCHEMA_VERSION, description=f"File format version; this console reads {SCHEMA_VERSION}"
@@ -98,7 +127,7 @@ class Mission(BaseModel):
         max_length=MAX_WAYPOINTS,
         description=f"Defects in visiting order, at most {MAX_WAYPOINTS}",
     )
-    profile: ProfileSpec
+    profile: ProfileSpec = Field(description="Speed profile and limits of every segment")
     control_rate_hz: float = Field(
         1000.0, ge=10, le=10_000, description="Drive control rate: setpoints per second, Hz"
     )

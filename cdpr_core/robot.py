@@ -28,7 +28,10 @@ class RobotConfig(BaseModel):
     y 700..1300 mm, which this frame contains with a 200 mm border.
     """
 
-    model_config = _STRICT
+    model_config = ConfigDict(
+        **_STRICT,
+        json_schema_extra={"examples": [{"frame_width_mm": 2000.0, "frame_height_mm": 1500.0}]},
+    )
 
     frame_width_mm: float = Field(
         2000.0, gt=0, le=100_000, description="W: distance between the left and right anchors, mm"

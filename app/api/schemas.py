@@ -28,6 +28,22 @@ FaultKind = Literal[
 class Problem(BaseModel):
     """An error, as application/problem+json (RFC 9457)."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "about:blank",
+                    "title": "Invalid request",
+                    "status": 422,
+                    "detail": "waypoints.0.x_mm: Input should be a valid number",
+                    "errors": [
+                        {"field": "waypoints.0.x_mm", "reason": "Input should be a valid number"}
+                    ],
+                }
+            ]
+        }
+    )
+
     type: str = Field("about:blank", description="Problem type URI")
     title: str = Field(description="Short summary of the kind of problem")
     status: int = Field(description="HTTP status code")
@@ -43,6 +59,20 @@ class Problem(BaseModel):
 class MissionOut(BaseModel):
     """A stored mission with its version (also sent as the ETag header)."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "paper_example",
+                    "version": "a72e28030d55654d",
+                    "modified_at": "2026-12-14T18:11:41+00:00",
+                    "mission": PAPER_EXAMPLE,
+                    "error": None,
+                }
+            ]
+        }
+    )
+
     name: str = Field(description="Mission name, also its file name without .json")
     version: str = Field(description="Content hash of the file; send it in If-Match to change it")
     modified_at: str = Field(description="Last write, ISO 8601 UTC")
@@ -51,6 +81,10 @@ class MissionOut(BaseModel):
 
 
 class MissionList(BaseModel):
+    """Every mission file in the missions folder."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"missions": []}]})
+
     missions: list[MissionOut] = Field(description="Every mission file, sorted by name")
 
 
@@ -74,6 +108,26 @@ class PlanRequest(BaseModel):
 
 
 class SegmentOut(BaseModel):
+    """One straight segment of a plan."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "index": 0,
+                    "start_mm": [200.0, 1300.0],
+                    "end_mm": [1800.0, 1250.0],
+                    "length_mm": 1600.78,
+                    "start_time_s": 0.0,
+                    "duration_s": 12.006,
+                    "peak_speed_mm_s": 200.0,
+                    "accel_mm_s2": 49.98,
+                    "limited_by": [],
+                }
+            ]
+        }
+    )
+
     index: int = Field(description="Segment index, 0-based")
     start_mm: list[float] = Field(description="Start waypoint (x, y), mm")
     end_mm: list[float] = Field(description="End waypoint (x, y), mm")
@@ -90,6 +144,23 @@ class SegmentOut(BaseModel):
 class PlanOut(BaseModel):
     """A checked plan. Dispatch it by plan_id: the drive runs exactly these samples."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "plan_id": "e8230b9ce125e4c4f67e643e22fc021c",
+                    "mission_name": "paper_example",
+                    "duration_s": 38.658,
+                    "n_samples": 38659,
+                    "control_rate_hz": 1000.0,
+                    "summary": {"lowest_tension_margin_n": 3.19, "path_length_mm": 5154.35},
+                    "segments": [],
+                    "warnings": [],
+                }
+            ]
+        }
+    )
+
     plan_id: str = Field(description="Content hash of mission and robot: same inputs, same id")
     mission_name: str = Field(description="Name of the planned mission")
     duration_s: float = Field(description="Total time including dwell, s")
@@ -104,9 +175,25 @@ class PlanOut(BaseModel):
 
 
 class SamplesOut(BaseModel):
-    plan_id: str
+    """Decimated plan samples as columns."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "plan_id": "e8230b9ce125e4c4f67e643e22fc021c",
+                    "rate_hz": 10.0,
+                    "n_samples": 2,
+                    "columns": ["t_s", "x_mm"],
+                    "data": {"t_s": [0.0, 0.1], "x_mm": [200.0, 200.08]},
+                }
+            ]
+        }
+    )
+
+    plan_id: str = Field(description="The plan the samples belong to")
     rate_hz: float = Field(description="Effective sample rate after decimation, Hz")
-    n_samples: int
+    n_samples: int = Field(description="Rows in each column")
     columns: list[str] = Field(description="Column names with units")
     data: dict[str, list[float]] = Field(description="One list per column")
 
@@ -138,19 +225,44 @@ class FaultIn(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok"] = "ok"
+    """Liveness of the console."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"status": "ok", "version": "0.1.0"}]}
+    )
+
+    status: Literal["ok"] = Field("ok", description="'ok' while the service answers")
     version: str = Field(description="Console version")
 
 
 class RunOut(BaseModel):
     """A run of a plan on the drive."""
 
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(
+        extra="ignore",
+        json_schema_extra={
+            "examples": [
+                {
+                    "run_id": "3dca2d29874a49ac88794a5b1e467427",
+                    "plan_id": "6b9cec81e8336b918e319b14137288dc",
+                    "mission_name": "wall_b_row_3",
+                    "state": "completed",
+                    "progress": 1.0,
+                    "created_at": "2026-12-14T18:11:45.024+00:00",
+                    "started_at": "2026-12-14T18:11:45.032+00:00",
+                    "ended_at": "2026-12-14T18:11:57.634+00:00",
+                    "reason": "completed: final position error 0.00 mm",
+                }
+            ]
+        },
+    )
 
     run_id: str = Field(description="Run identifier")
     plan_id: str = Field(description="The plan it runs (content hash of mission and robot)")
     mission_name: str = Field(description="Name of the mission")
-    state: Literal["queued", "running", "paused", "completed", "aborted", "faulted", "interrupted"]
+    state: Literal[
+        "queued", "running", "paused", "completed", "aborted", "faulted", "interrupted"
+    ] = Field(description="Where the run is in its life")
     progress: float = Field(description="Fraction of the plan's samples done, 0..1")
     created_at: str | None = Field(None, description="ISO 8601 UTC")
     started_at: str | None = Field(None, description="ISO 8601 UTC")
@@ -159,6 +271,12 @@ class RunOut(BaseModel):
 
 
 class RunList(BaseModel):
+    """A page of runs."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"runs": [], "limit": 20, "offset": 0}]}
+    )
+
     runs: list[RunOut] = Field(description="Newest first")
-    limit: int
-    offset: int
+    limit: int = Field(description="Page size asked for")
+    offset: int = Field(description="Runs skipped, newest first")

@@ -62,13 +62,16 @@ def random_walk_mission(n: int, seed: int = 7) -> Mission:
 
 
 def plain_loop_plan(mission: Mission, robot: RobotConfig) -> int:
-    """The same sampling, kinematics, tensions and checks, one sample at a time."""
+    """The same sampling, kinematics, tensions and checks, one sample at a time.
+
+    Like the plan, it keeps what it computes: one row per sample.
+    """
     rate = mission.control_rate_hz
     prof = mission.profile
     anchors = robot.anchors_mm.tolist()
     pts = [(w.x_mm, w.y_mm) for w in mission.waypoints]
     bad = 0
-    count = 0
+    rows = []
     for (x0, y0), (x1, y1) in zip(pts[:-1], pts[1:], strict=True):
         d = math.hypot(x1 - x0, y1 - y0)
         nx, ny = (x1 - x0) / d, (y1 - y0) / d
@@ -92,13 +95,15 @@ def plain_loop_plan(mission: Mission, robot: RobotConfig) -> int:
                 s, sd, sdd = v * t - v * v / (2 * a), v, 0.0
             px, py = x0 + s * nx, y0 + s * ny
             vx, vy, ax, ay = sd * nx, sd * ny, sdd * nx, sdd * ny
-            ux, uy = [], []
+            ux, uy, lengths, speeds, accels = [], [], [], [], []
             for j, (cx, cy) in enumerate(anchors):
                 dx, dy = px - cx, py - cy
-
                 length = math.hypot(dx, dy)
                 speed = (dx * vx + dy * vy) / length
                 accel = (vx * vx + vy * vy + dx * ax + dy * ay) / length - speed * speed / length
+                lengths.append(length)
+                speeds.append(speed)
+                accels.append(accel)
                 ux.append(-dx / length)
                 uy.append(-dy / length)
                 limit = robot.sensor_speed_max_mm_s if j in (0, 3) else robot.cable_speed_max_mm_s
@@ -114,8 +119,8 @@ def plain_loop_plan(mission: Mission, robot: RobotConfig) -> int:
                 bad += not robot.tension_min_n <= tension <= robot.tension_max_n
             edge = min(px, robot.frame_width_mm - px, py, robot.frame_height_mm - py)
             bad += edge < robot.edge_margin_mm
-            count += 1
-    return count
+            rows.append((t, px, py, vx, vy, ax, ay, *lengths, *speeds, *accels, t2, t3))
+    return len(rows)
 
 
 def per_sample_engine_loop(mission: Mission, robot: RobotConfig) -> int:

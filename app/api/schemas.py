@@ -8,21 +8,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from app.drive import FaultKind
 from cdpr_core import Mission
 
 PAPER_EXAMPLE: dict[str, Any] = json.loads(
     (Path(__file__).resolve().parents[2] / "missions" / "paper_example.json").read_text()
 )
-
-FaultKind = Literal[
-    "following_error",
-    "slack_cable",
-    "overload",
-    "sensor_dropout",
-    "sensor_jump",
-    "stalled_feeder",
-    "power_loss",
-]
 
 
 class Problem(BaseModel):

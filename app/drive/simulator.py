@@ -661,6 +661,15 @@ class SimulatedDrive:
             self._emit(
                 "state", f"{before} -> {target}: {why}", previous=str(before), state=str(target)
             )
+        if (
+            before is S.QUICK_STOP_ACTIVE
+            and target is S.OPERATION_ENABLED
+            and FaultKind.STALLED_FEEDER in self._active
+        ):
+            # A stream loss ends in quick_stop_active, where no fault reset can remove the
+            # cause: re-enabling restarts the setpoint link, as the reset does for the others.
+            self.clear_fault(FaultKind.STALLED_FEEDER)
+            self._emit("injection", "setpoint link restarted: stalled_feeder cleared")
 
     def _quick_stop(self, reason: str, code: FaultCode | None = None) -> None:
         distance = self._ref.ramp_to_rest(self._qs_decel)
@@ -680,14 +689,34 @@ class SimulatedDrive:
         self._fault = fault
         self._reaction = REACTIONS[fault.code]
         self._emit("fault", fault.message, fault=fault.to_dict())
-        if self._reaction == "ramp" and self._powered():
+        short = self._torque_short_for_ramp() if self._reaction == "ramp" else None
+        if self._reaction == "ramp" and self._powered() and short is None:
             self._ref.ramp_to_rest(self._qs_decel)
         else:
             self._reaction = "brake"
         self._enter(S.FAULT_REACTION_ACTIVE, f"fault {fault.code}")
+        if short is not None:
+            self._emit("stop", f"fault reaction: {short}: the brakes hold the drums at once")
         if self._reaction == "brake":
             self._winch.hold_brake()
             self._ref.hold(self._winch.length_mm)
+
+    def _torque_short_for_ramp(self) -> str | None:
+        """Why the winches cannot follow a stop ramp, or None when they can.
+
+        A ramp needs the quick-stop deceleration from both motors on top of holding the
+        tension; a tension that takes (nearly) all the torque (an overload) leaves a drum that
+        cannot slow down, and ramping on it would carry the platform about twice the stopping
+        distance, off the path. The brakes stop it at once instead.
+        """
+        spare = self._winch.accel_limits_mm_s2(self._tension)
+        if (spare >= self._qs_decel).all():
+            return None
+        axis = int(np.argmin(spare))
+        return (
+            f"T{axis + 2} {self._tension[axis]:.1f} N leaves the L{axis + 2} winch "
+            f"{spare[axis]:.0f} mm/s^2 of the {self._qs_decel:g} mm/s^2 a ramp needs"
+        )
 
     def _finish_reaction(self) -> None:
         self._reaction = None

@@ -59,6 +59,7 @@ class _Run:
     closing: str | None = None  # once ended: "disable" or "release" when the drive is at rest
     t0_s: float = 0.0
     done_since_s: float | None = None
+    fed_at_s: float = 0.0  # drive time the drive last ran one of this run's setpoints
     captured: set[int] = field(default_factory=set)
 
     def info(self) -> RunInfo:
@@ -97,6 +98,7 @@ class Dispatcher:
         telemetry_rate_hz: float = 50.0,
         settle_mm: float = 0.05,
         settle_timeout_s: float = 1.0,
+        stall_timeout_s: float = 1.0,
     ) -> None:
         if clock not in ("realtime", "simulated"):
             raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
@@ -112,6 +114,9 @@ class Dispatcher:
         self.telemetry_rate_hz = telemetry_rate_hz
         self.settle_mm = settle_mm
         self.settle_timeout_s = settle_timeout_s
+        # A backstop for setpoints the drive never runs (its own stream timeout only runs
+        # while a stream is open): a running run with setpoints left ends faulted.
+        self.stall_timeout_s = stall_timeout_s
         self.recovered: list[RunInfo] = []
         self._lock = threading.RLock()
         self._changed = threading.Condition(self._lock)
@@ -460,7 +465,7 @@ class Dispatcher:
             self._end(run, R.FAULTED, f"the run could not start: {exc}", "release")
             return
         run.base = self.drive.telemetry().setpoints_received
-        run.t0_s = telemetry.t_s
+        run.t0_s = run.fed_at_s = telemetry.t_s
         run.started_at = utc_now()
         self._set_state(run, R.RUNNING, "started")
 
@@ -483,6 +488,7 @@ class Dispatcher:
                 return
             run.base, run.last_offset = telemetry.setpoints_received, None
             run.stream_ended = run.resume_pending = False
+            run.fed_at_s = telemetry.t_s
             if run.program.pieces and run.program.pieces[0].kind == "rejoin":
                 leg = run.program.pieces[0].plan
                 self._record(
@@ -532,6 +538,7 @@ class Dispatcher:
         if streamed.any():
             rows = np.flatnonzero(streamed)
             run.last_offset = int(offsets[rows[-1]])
+            run.fed_at_s = float(trace.t_s[rows[-1]])
             index, samples = run.program.locate(offsets[rows])
             for i in np.unique(index).tolist():
                 piece = run.program.pieces[i]
@@ -626,6 +633,18 @@ class Dispatcher:
                 )
                 if settled or telemetry.t_s - run.done_since_s >= self.settle_timeout_s:
                     self._complete(run, telemetry)
+            elif (
+                run.state is R.RUNNING
+                and not run.resume_pending
+                and telemetry.t_s - run.fed_at_s > self.stall_timeout_s
+            ):
+                reason = (
+                    f"the drive ran none of the setpoints sent to it for "
+                    f"{self.stall_timeout_s:g} s (its reference: {telemetry.motion}): "
+                    "the setpoint stream is not reaching it"
+                )
+                self.drive.quick_stop(reason)
+                self._end(run, R.FAULTED, reason, "release")
         at_rest = telemetry.at_rest or telemetry.state not in POWERED
         if run.state not in ACTIVE_STATES and run.closing is not None and at_rest:
             if run.closing == "disable":

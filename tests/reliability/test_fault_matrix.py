@@ -11,13 +11,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.drive import EMCY_CODES, DriveState, FaultCode, FaultKind
+from app.drive import EMCY_CODES, DriveState, FaultCode, FaultKind, SimulatedDrive
 from app.drive.faults import REACTIONS
-from app.runs import RunState
+from app.runs import Dispatcher, RunState, RunStore
 from cdpr_core import Plan, RobotConfig
 
 from .faultcases import (
     KINDS,
+    MAX_TICKS,
     TOLERANCE_MM,
     WHEN,
     FaultOutcome,
@@ -162,3 +163,40 @@ def test_the_when_points_are_accelerating_cruising_and_decelerating(setup: Setup
     assert speed["start"] == pytest.approx(60.0, abs=1.0)
     assert speed["middle"] == pytest.approx(200.0, abs=0.1)
     assert speed["end"] == pytest.approx(60.0, abs=1.0)
+
+
+def test_a_feeder_stalled_before_the_run_is_caught_by_the_dispatcher(setup: Setup) -> None:
+    """The drive's stream timeout runs only while a stream is open, so frames lost from the
+    first one on never reach it: the dispatcher's watchdog ends the run instead of leaving
+    it running forever, and enable + home recover as after any stream loss."""
+    robot, plan, _ = setup
+    sim = SimulatedDrive(robot)
+    sim.enable()
+    sim.home()
+    dispatcher = Dispatcher(sim, RunStore("sqlite://"), robot, clock="simulated")
+    try:
+        sim.inject_fault("stalled_feeder")
+        sim.sync(1)  # the cause strikes while the drive holds at rest, before any stream
+        run = dispatcher.dispatch(plan)
+        for _ in range(50):  # 10 s of drive time, ten times the watchdog's second
+            if dispatcher.current_run() is None:
+                break
+            dispatcher.tick()
+        info = dispatcher.get_run(run.run_id)
+        assert info.state is RunState.FAULTED
+        assert info.reason == (
+            "the drive ran none of the setpoints sent to it for 1 s (its reference: hold): "
+            "the setpoint stream is not reaching it"
+        )
+        assert sim.state is S.QUICK_STOP_ACTIVE and sim.telemetry().at_rest
+        sim.enable()
+        sim.home()
+        again = dispatcher.dispatch(plan)
+        for _ in range(MAX_TICKS):
+            if dispatcher.current_run() is None:
+                break
+            dispatcher.tick()
+        assert dispatcher.get_run(again.run_id).state is RunState.COMPLETED
+    finally:
+        dispatcher.stop()
+        dispatcher.store.close()

@@ -50,6 +50,10 @@ GENERIC_PROFILES: dict[str, ProfileBuilder] = {
     "time_optimal": build_time_optimal,
 }
 
+# A plan keeps every sample in memory (about 180 bytes each, several times that while it
+# is planned: 2 M samples peak near 1 GB): about 33 minutes at 1 kHz. Longer is refused.
+MAX_PLAN_SAMPLES = 2_000_000
+
 # Part of every plan_id: a planner that samples differently makes different ids.
 PLANNER_VERSION = "1"
 
@@ -226,6 +230,36 @@ def _limited_by(shape: Profile, duration_s: float) -> tuple[str, ...]:
     return tuple(describe(duration_s)) if callable(describe) else ()
 
 
+def _check_sample_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> None:
+    """Refuse, before allocating anything, a plan whose samples cannot be held: a move that
+    never ends (limits so small its duration overflows) or a mission over MAX_PLAN_SAMPLES.
+
+    move_s (K,) nominal segment durations, s; dwell_s (K + 1,) dwell times, s.
+    """
+    never = np.flatnonzero(~np.isfinite(move_s) | (move_s < 0))
+    if never.size:
+        raise InputError(
+            f"segment {int(never[0])} would never end: the profile's limits are too small",
+            "profile",
+        )
+    with np.errstate(over="ignore"):  # an overflow is an infinite count: refused below
+        move_samples = float(np.maximum(np.ceil(move_s * rate_hz - 1e-9), 1).sum())
+        dwell_samples = float(np.ceil(dwell_s * rate_hz - 1e-9).sum())  # as plan_mission counts
+    n = 1.0 + move_samples + dwell_samples
+    if n > MAX_PLAN_SAMPLES:
+        field, cause = (
+            ("profile", "raise the profile's limits")
+            if move_samples >= dwell_samples
+            else ("waypoints", "shorten the dwells")
+        )
+        raise InputError(
+            f"the mission would need {n:.3g} samples ({n / rate_hz:.4g} s at {rate_hz:g} Hz); "
+            f"a plan holds at most {MAX_PLAN_SAMPLES} ({MAX_PLAN_SAMPLES / rate_hz:.0f} s at "
+            f"this rate): {cause}, lower control_rate_hz or split the mission",
+            field,
+        )
+
+
 def plan_mission(
     mission: Mission, robot: RobotConfig | None = None, *, raise_on_violation: bool = True
 ) -> Plan:
@@ -253,16 +287,18 @@ def plan_mission(
         v_max, a_max = profile.v_max_mm_s, profile.a_max_mm_s2
         if v_max is None or a_max is None:  # ProfileSpec refuses this already
             raise InputError(f"v_max_mm_s and a_max_mm_s2 are needed for {profile.kind}", "profile")
-        if profile.kind == "equal_thirds":
-            cruise, accel = equal_thirds_params(length, v_max)
-        else:
-            cruise, accel = trapezoid_params(length, v_max, a_max)
-        nominal_s = length / cruise + cruise / accel
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # checked below
+            if profile.kind == "equal_thirds":
+                cruise, accel = equal_thirds_params(length, v_max)
+            else:
+                cruise, accel = trapezoid_params(length, v_max, a_max)
+            nominal_s = length / cruise + cruise / accel
         shapes: list[Profile] = []
     else:
         shapes = generic(profile, robot, points[:-1], points[1:])
         nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
         cruise = accel = np.ones_like(length)
+    _check_sample_budget(nominal_s, dwell, rate)
     cycles = np.maximum(np.ceil(nominal_s * rate - 1e-9), 1).astype(np.int64)
     stretch = nominal_s / (cycles / rate)
     cruise, accel, duration = cruise * stretch, accel * stretch**2, cycles / rate

@@ -7,14 +7,27 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Path, Response, status
 
 from app.api.deps import Operator, ServicesDep, Viewer
-from app.api.schemas import MissionList, MissionOut, Problem
+from app.api.schemas import (
+    MISSION_NAME_MAX,
+    MISSION_NAME_PATTERN,
+    MissionIn,
+    MissionList,
+    MissionOut,
+    Problem,
+)
 from app.errors import AppError
 from app.missions.store import MissionEntry, MissionNameError, validate_mission_name
-from cdpr_core import Mission
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)}
-NamePath = Annotated[str, Path(max_length=200, description="Mission name (its file name)")]
+NamePath = Annotated[
+    str,
+    Path(
+        max_length=MISSION_NAME_MAX,
+        pattern=MISSION_NAME_PATTERN,
+        description="Mission name (its file name)",
+    ),
+]
 
 
 def _checked(name: str) -> str:
@@ -60,7 +73,7 @@ def list_missions(services: ServicesDep, _: Viewer) -> MissionList:
     responses=ERRORS,
 )
 def create_mission(
-    mission: Mission, services: ServicesDep, _: Operator, response: Response
+    mission: MissionIn, services: ServicesDep, _: Operator, response: Response
 ) -> MissionOut:
     _checked(mission.name)
     entry = services.missions.create(mission)
@@ -81,7 +94,7 @@ def get_mission(name: NamePath, services: ServicesDep, _: Viewer, response: Resp
 )
 def replace_mission(
     name: NamePath,
-    mission: Mission,
+    mission: MissionIn,
     services: ServicesDep,
     _: Operator,
     response: Response,

@@ -3,6 +3,10 @@
 AppError -> its status; cdpr_core InputError -> 422 with the fields; PlanningError
 -> 422 with every violation; request validation -> 422 with the field paths;
 anything unexpected -> 500 with no stack trace (and a log line for the operator).
+
+The OpenAPI document says so too (``declare_problems``): every error response is
+``application/problem+json`` with the ``Problem`` shape, and the errors the app-wide
+machinery sends are declared on every operation they can reach, not route by route.
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
+from app.api.schemas import MISSION_NAME_PATTERN, MISSION_NAME_RULE, Problem
 from app.errors import AppError
 from cdpr_core import CdprError, InputError, KinematicsError, PlanningError
 
@@ -22,9 +28,56 @@ log = logging.getLogger("cdpr.api")
 PROBLEM = "application/problem+json"
 
 
-def problem(status: int, title: str, detail: str, **extra: Any) -> JSONResponse:
+PROBLEM_REF = "#/components/schemas/Problem"
+# Sent by the machinery around the handlers: (status, description, which operations).
+SHARED_PROBLEMS = (
+    (401, "No token, or not a valid one", "secured"),
+    (403, "The token's role may not do this", "secured"),
+    (400, "The body is not JSON, or nested too deeply", "body"),
+    (413, "The body is over the size limit", "body"),
+    (422, "A parameter or the body is not valid", "input"),
+)
+
+
+def problem(
+    status: int,
+    title: str,
+    detail: str,
+    headers: dict[str, str] | None = None,
+    **extra: Any,
+) -> JSONResponse:
     body = {"type": "about:blank", "title": title, "status": status, "detail": detail, **extra}
-    return JSONResponse(body, status_code=status, media_type=PROBLEM)
+    return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
+
+
+def declare_problems(document: dict[str, Any]) -> dict[str, Any]:
+    """Amend an OpenAPI document in place to say what the handlers here send.
+
+    FastAPI declares a ``responses={code: {"model": Problem}}`` entry as
+    application/json and adds its own 422 shape; the handlers send
+    application/problem+json with the ``Problem`` shape for every error. Shared
+    errors (401 and 403 behind a token, 400 and 413 with a body, 422 with any
+    input) are added where they can happen. Idempotent.
+    """
+    components = document.setdefault("components", {}).setdefault("schemas", {})
+    components.setdefault("Problem", Problem.model_json_schema(ref_template=PROBLEM_REF))
+    for operations in document.get("paths", {}).values():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            reaches = {
+                "secured": bool(operation.get("security")),
+                "body": "requestBody" in operation,
+                "input": "requestBody" in operation or bool(operation.get("parameters")),
+            }
+            for status, description, where in SHARED_PROBLEMS:
+                if reaches[where]:
+                    responses.setdefault(str(status), {"description": description})
+            for status, response in responses.items():
+                if status[0] in "45":
+                    response["content"] = {PROBLEM: {"schema": {"$ref": PROBLEM_REF}}}
+    for unused in ("HTTPValidationError", "ValidationError"):
+        components.pop(unused, None)  # FastAPI's 422 shape: never sent, replaced above
+    return document
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:
@@ -40,11 +93,32 @@ def _validation_errors(errors: list[Any]) -> list[dict[str, str]]:
         reason = str(err.get("msg", "invalid"))
         if err.get("type") == "finite_number":
             reason = "must be a finite number (NaN and infinity are refused)"
+        elif (err.get("ctx") or {}).get("pattern") == MISSION_NAME_PATTERN:
+            reason = MISSION_NAME_RULE
         out.append({"field": _field_path(tuple(err.get("loc", ()))), "reason": reason})
     return out
 
 
+def _allowed_methods(request: Request) -> str:
+    """Every method some route serves on this path (Starlette names only the first route's)."""
+    routes = request.app.router.routes
+    return ", ".join(
+        method
+        for method in ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS")
+        if any(
+            route.matches({**request.scope, "method": method})[0] is Match.FULL for route in routes
+        )
+    )
+
+
 def install_problem_handlers(app: FastAPI) -> None:
+    build_openapi = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        return declare_problems(build_openapi())  # FastAPI caches the document; amended once
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
     @app.exception_handler(AppError)
     async def _app_error(_: Request, exc: AppError) -> JSONResponse:
         return problem(exc.status, exc.title, exc.detail, **exc.extra)
@@ -78,14 +152,18 @@ def install_problem_handlers(app: FastAPI) -> None:
         return problem(422, "Invalid request", detail or "the request is not valid", errors=errors)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         titles = {
             400: "Bad request",
             404: "Not found",
             405: "Method not allowed",
             413: "Body too large",
         }
-        return problem(exc.status_code, titles.get(exc.status_code, "Error"), str(exc.detail))
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:  # RFC 9110: Allow lists every method of the resource
+            headers["Allow"] = _allowed_methods(request)
+        title = titles.get(exc.status_code, "Error")
+        return problem(exc.status_code, title, str(exc.detail), headers or None)
 
     @app.exception_handler(RecursionError)
     async def _deep(_: Request, __: RecursionError) -> JSONResponse:

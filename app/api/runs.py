@@ -12,6 +12,9 @@ from app.idempotency import IdempotencyStore
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
+# What the store accepts (printable, 1 to 200), as the schema can say it: visible ASCII
+# with no space at either end (HTTP strips those, leaving a different key).
+IDEMPOTENCY_KEY_PATTERN = r"^[!-~]([ -~]*[!-~])?$"
 RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
 
 
@@ -32,7 +35,13 @@ def create_run(
     _: Operator,
     response: Response,
     idempotency_key: Annotated[
-        str | None, Header(description="Any unique string; retries reuse it", max_length=200)
+        str | None,
+        Header(
+            description="Any unique string of visible ASCII (inner spaces allowed); "
+            "retries reuse it",
+            max_length=200,
+            pattern=IDEMPOTENCY_KEY_PATTERN,
+        ),
     ] = None,
 ) -> RunOut:
     store: IdempotencyStore = services.idempotency

@@ -14,6 +14,15 @@ from cdpr_core import Mission
 PAPER_EXAMPLE: dict[str, Any] = json.loads(
     (Path(__file__).resolve().parents[2] / "missions" / "paper_example.json").read_text()
 )
+# The mission store's name rule (app/missions/store.py) as a JSON Schema pattern, so the
+# schema says which names a file can have: a letter or digit first, then letters, digits,
+# '_', '-' and single dots, never a dot last; 1 to 64 characters. ('robot' is reserved.)
+MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
+MISSION_NAME_MAX = 64
+MISSION_NAME_RULE = (
+    "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', starting "
+    "with a letter or digit, with no '..', no final '.' and no path separators"
+)
 
 
 class Problem(BaseModel):
@@ -44,6 +53,17 @@ class Problem(BaseModel):
     )
     violations: list[dict[str, Any]] | None = Field(
         None, description="For an infeasible mission: every broken limit with its segment and time"
+    )
+
+
+class MissionIn(Mission):
+    """A mission to store: its name is also its file name, so it is stricter than a file's."""
+
+    name: str = Field(
+        min_length=1,
+        max_length=MISSION_NAME_MAX,
+        pattern=MISSION_NAME_PATTERN,
+        description="Mission name and file name (without .json)",
     )
 
 
@@ -83,12 +103,19 @@ class PlanRequest(BaseModel):
     """Plan an inline mission, or a stored one by name: exactly one of the two."""
 
     model_config = ConfigDict(
-        extra="forbid", json_schema_extra={"examples": [{"mission": PAPER_EXAMPLE}]}
+        extra="forbid",
+        json_schema_extra={
+            "examples": [{"mission": PAPER_EXAMPLE}],
+            "oneOf": [{"required": ["mission"]}, {"required": ["mission_name"]}],
+        },
     )
 
     mission: Mission | None = Field(None, description="An inline mission document")
     mission_name: str | None = Field(
-        None, description="The name of a stored mission", max_length=64
+        None,
+        description="The name of a stored mission",
+        max_length=MISSION_NAME_MAX,
+        pattern=MISSION_NAME_PATTERN,
     )
 
     @model_validator(mode="after")

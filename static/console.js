@@ -56,7 +56,7 @@ function fmt(value, digits = 1) {
 function when(iso) {
   if (!iso) return "—";
   const date = new Date(iso);
-  return Number.isNaN(date.getTime()) ? iso : date.toLocaleTimeString();
+  return Number.isNaN(date.getTime()) ? iso : date.toLocaleTimeString([], { hour12: false });
 }
 
 // --- sign-in -----------------------------------------------------------------------

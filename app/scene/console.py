@@ -50,6 +50,7 @@ LOOPBACK = "127.0.0.1"
 WORKSPACE_RESOLUTION_MM = 20.0
 TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
 EVENTS_PERIOD_S = 1.0
+LISTS_PERIOD_S = 5.0
 MAX_TRAIL_POINTS = 20_000
 RUN_LIST_LIMIT = 30
 
@@ -133,6 +134,8 @@ class Scene:
         self._events_count = -1
         self._drag_origin: dict[int, tuple[float, float]] = {}
         self._client_page: dict[str, bytes] = {}
+        self._lists_shown: tuple[list[str], list[str]] = ([], [])
+        self._lists_at = 0.0
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -234,6 +237,7 @@ class Scene:
                 "speed": self._player.speed,
             },
             "live": self._feed.last.__dict__,
+            "home_camera": None if self._view is None else self._view.home_camera(),
             "clients": [_camera_of(c) for c in clients],
         }
 
@@ -608,6 +612,11 @@ class Scene:
         if self.services.dispatcher is not None:
             for info in self.services.dispatcher.list_runs(RUN_LIST_LIMIT, 0):
                 runs.append(f"{info.run_id} {info.mission_name} {info.state}")
+        with self._lock:
+            self._lists_at = time.monotonic()
+            if (missions, runs) == self._lists_shown:
+                return
+            self._lists_shown = (missions, runs)
         self.panel.show_lists(missions, runs)
 
     # -- the live feed -----------------------------------------------------------------------
@@ -630,7 +639,7 @@ class Scene:
         progress = None if live.progress is None else round(live.progress, 3)
         where = None if live.position_mm is None else tuple(round(v) for v in live.position_mm)
         shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state)
-        shown += (progress, where)
+        shown += (progress, where, self.draft.state.name)
         if shown != self._live_shown:
             self._live_shown = shown
             self._panel.show_live(self._status_md(live), live_md(live), live.progress)
@@ -680,6 +689,8 @@ class Scene:
         if changed or (live.run_active and now - self._events_at >= EVENTS_PERIOD_S):
             self._events_at = now
             self._show_events(live.run_id or self._last_run[0] or self._trail_run)
+        if now - self._lists_at >= LISTS_PERIOD_S:  # missions saved over REST show up here
+            self._refresh_lists()
 
     def _tell_run_end(self, run_id: str) -> None:
         if self.services.dispatcher is None:

@@ -67,14 +67,21 @@ class ControlPanel:
         self.robot = robot
         gui = self._gui
         gui.configure_theme(
-            control_width="large", dark_mode=False, show_logo=False, show_share_button=False
+            control_width="medium", dark_mode=False, show_logo=False, show_share_button=False
         )
         gui.main_panel.dock_right()  # beside the wall, not over it
         gui.set_panel_label("Boiler-wall inspection")
-        self.status = gui.add_markdown("**Drive:** not connected")
-        self.estop = gui.add_button(
-            "EMERGENCY STOP", color="red", icon=viser.Icon.ALERT_OCTAGON, hint="Stops in any state"
-        )
+        # The stop floats over the scene in its own window: it never scrolls out of view.
+        safety = gui.add_panel()
+        with safety.add_tab("Safety", viser.Icon.ALERT_OCTAGON):
+            self.status = gui.add_markdown("**Drive:** not connected")
+            self.estop = gui.add_button(
+                "EMERGENCY STOP",
+                color="red",
+                icon=viser.Icon.ALERT_OCTAGON,
+                hint="Stops the robot in any state",
+            )
+        safety.float(x=-12, y=12, width=250)
         self.estop.on_click(_from_client(actions.emergency_stop))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Plan", viser.Icon.ROUTE):

@@ -41,8 +41,9 @@ Z_PATH_MM = 3.0
 Z_CABLE_MM = 6.0
 Z_MARKER_MM = 10.0
 PLATFORM_SIZE_MM = (120.0, 90.0, 50.0)
-MARKER_RADIUS_MM = 18.0
+MARKER_RADIUS_MM = 22.0
 MAX_LABELS = 100
+CAMERA_FOV_DEG = 50.0
 _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
 
 WallClick = Callable[[viser.ClientHandle, float, float], None]
@@ -88,6 +89,8 @@ class WallView:
         self._marker_count = -1
         self._labels: list[Any] = []
         self._scene.set_up_direction("+y")
+        # No shadow maps: on a software renderer they cost more than the rest of the frame.
+        self._scene.configure_default_lights(enabled=True, cast_shadow=False)
         self._set_camera()
         self._draw_wall()
         self._draw_frame()
@@ -108,13 +111,25 @@ class WallView:
     # -- static geometry ---------------------------------------------------------------------
 
     def _set_camera(self) -> None:
+        """Face the wall square on, the whole frame in view in a roughly square canvas."""
         w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
         centre = to_scene([w / 2, h / 2])
-        distance = length_to_scene(max(w, h) * 1.1)
+        half_span_mm = 0.8 * max(w, h)  # the frame and its anchor labels, even in a narrow view
+        distance = length_to_scene(half_span_mm / math.tan(math.radians(CAMERA_FOV_DEG) / 2))
         camera = self._server.initial_camera
+        camera.fov = math.radians(CAMERA_FOV_DEG)
         camera.position = (float(centre[0]), float(centre[1]), distance)
         camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
         camera.up = (0.0, 1.0, 0.0)
+
+    def home_camera(self) -> dict[str, Any]:
+        """The camera every client starts with (and returns to on Reset View)."""
+        camera = self._server.initial_camera
+        return {
+            "position": [float(v) for v in camera.position],
+            "look_at": [float(v) for v in camera.look_at],
+            "fov_rad": float(camera.fov),
+        }
 
     def _draw_wall(self) -> None:
         robot = self.robot
@@ -160,7 +175,8 @@ class WallView:
                 cast_shadow=False,
                 receive_shadow=False,
             )
-        offsets = {0: ("top-right", -1, -1), 1: ("bottom-right", -1, 1), 2: ("bottom-left", 1, 1)}
+        # Labels sit inside the frame, beside their corner, so a narrow view keeps them.
+        inside = {0: ("bottom-left", 1, 1), 1: ("top-left", 1, -1), 2: ("top-right", -1, -1)}
         for i, anchor in enumerate(robot.anchors_mm):
             name = f"P{i + 1}"
             self._scene.add_icosphere(
@@ -169,7 +185,7 @@ class WallView:
                 color=colors.ANCHOR,
                 position=tuple(to_scene(anchor, Z_CABLE_MM)),
             )
-            placement, dx, dy = offsets.get(i, ("top-left", 1, -1))
+            placement, dx, dy = inside.get(i, ("bottom-right", -1, 1))
             self._scene.add_label(
                 f"/frame/anchor{i + 1}/label",
                 f"{name} ({'driven' if i in (1, 2) else 'passive'} L{i + 1})",
@@ -225,7 +241,7 @@ class WallView:
             root + "/cables",
             np.zeros((4, 2, 3)),
             cable_colours,
-            thickness=0.004 if opacity is None else 0.002,
+            thickness=0.007 if opacity is None else 0.003,
         )
         return frame, cables
 

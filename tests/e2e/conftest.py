@@ -1,0 +1,56 @@
+"""The console under test, started once, and Playwright with Debian's Chromium."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.e2e.harness import Console, SceneClient, ensure_chromium, launch_client, running_console
+
+
+@pytest.fixture(scope="session")
+def console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
+    ensure_chromium()
+    with running_console(tmp_path_factory.mktemp("console")) as running:
+        yield running
+
+
+@pytest.fixture(scope="session")
+def playwright() -> Iterator[Any]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as driver:
+        yield driver
+
+
+@pytest.fixture(scope="module")
+def operator(
+    console: Console, playwright: Any, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[SceneClient]:
+    """One operator's browser, signed in with the scene loaded, shared by a module's tests
+    (loading the scene in a software renderer is the slow part)."""
+    client = SceneClient(console, launch_client(playwright, tmp_path_factory.mktemp("operator")))
+    client.wait_ready()
+    yield client
+    client.close()
+
+
+@pytest.fixture
+def open_client(
+    console: Console, playwright: Any, tmp_path: Path
+) -> Iterator[Callable[..., SceneClient]]:
+    """Open the page in another browser context (one per client) and sign in."""
+    opened: list[SceneClient] = []
+
+    def open_one(token: str | None = None) -> SceneClient:
+        context = launch_client(playwright, tmp_path / f"profile{len(opened)}")
+        client = SceneClient(console, context, *([token] if token else []))
+        opened.append(client)
+        return client
+
+    yield open_one
+    for client in opened:
+        client.close()

@@ -1,0 +1,258 @@
+"""Driving the real console in a real browser: the app in a uvicorn subprocess on free
+loopback ports, and Debian's Chromium through Playwright, one browser context per client.
+
+Shared by the e2e tests and ``bench/screenshots.py``. Waits are bounded polls, never
+timed assertions.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = Path("/usr/bin/chromium")
+# From /work/shared/spec/VISER_NOTES.md: the system browser, software WebGL, no network.
+BROWSER_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+OPERATOR_TOKEN = "e2e-operator-token"
+VIEWER_TOKEN = "e2e-viewer-token"
+VIEWPORT = {"width": 1280, "height": 800}
+T = TypeVar("T")
+
+
+def ensure_chromium() -> Path:
+    """Debian's Chromium, installed with apt when it is missing (never skipped)."""
+    if not CHROMIUM.exists():
+        subprocess.run(["apt-get", "update"], check=True)
+        subprocess.run(["apt-get", "install", "-y", "chromium"], check=True)
+    if not CHROMIUM.exists():
+        raise RuntimeError(f"{CHROMIUM} is still missing after apt-get install chromium")
+    return CHROMIUM
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = 30.0) -> T:
+    """Poll ``probe`` until it returns something truthy; TimeoutError naming ``what``."""
+    deadline = time.monotonic() + timeout_s
+    last: Any = None
+    while time.monotonic() < deadline:
+        try:
+            last = probe()
+        except (OSError, ValueError, KeyError, IndexError) as exc:
+            last = exc
+        else:
+            if last:
+                return last
+        time.sleep(0.1)
+    raise TimeoutError(f"gave up after {timeout_s:g} s waiting for {what} (last: {last!r})")
+
+
+class ApiError(Exception):
+    def __init__(self, status: int, body: Any) -> None:
+        super().__init__(f"HTTP {status}: {body}")
+        self.status = status
+        self.body = body
+
+
+@dataclass
+class Console:
+    """The running console: its URL and a small REST client."""
+
+    base_url: str
+    data_dir: Path
+    log_path: Path
+
+    def api(self, method: str, path: str, body: Any = None, token: str = OPERATOR_TOKEN) -> Any:
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(self.base_url + path, data=data, method=method)
+        request.add_header("Authorization", f"Bearer {token}")
+        if data is not None:
+            request.add_header("Content-Type", "application/json")
+        try:
+            with urllib.request.urlopen(request, timeout=30) as response:
+                raw = response.read()
+        except urllib.error.HTTPError as exc:
+            raise ApiError(exc.code, exc.read().decode(errors="replace")) from None
+        return json.loads(raw) if raw else None
+
+    def scene_state(self) -> dict[str, Any]:
+        state: dict[str, Any] = self.api("GET", "/scene/state")
+        return state
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+
+@contextmanager
+def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console]:
+    """The real app (create_app) under uvicorn in a subprocess, on temporary folders."""
+    missions = workdir / "missions"
+    data = workdir / "data"
+    missions.mkdir(parents=True, exist_ok=True)
+    data.mkdir(parents=True, exist_ok=True)
+    for name in ("robot.json", "paper_example.json"):
+        shutil.copy(ROOT / "missions" / name, missions / name)
+    port = free_port()
+    env = {
+        **os.environ,
+        "CDPR_CLOCK": clock,
+        "CDPR_API_TOKENS": json.dumps({OPERATOR_TOKEN: "operator", VIEWER_TOKEN: "viewer"}),
+        "CDPR_DATA_DIR": str(data),
+        "CDPR_MISSIONS_DIR": str(missions),
+        "CDPR_HOST": "127.0.0.1",
+        "CDPR_PORT": str(port),
+        "CDPR_VISER_PORT": "0",
+        "CDPR_ENABLE_SCENE": "true",
+        "PYTHONUNBUFFERED": "1",
+    }
+    log_path = workdir / "console.log"
+    with log_path.open("w") as log:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "uvicorn", "app.main:create_app", "--factory",
+             "--host", "127.0.0.1", "--port", str(port)],
+            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        console = Console(f"http://127.0.0.1:{port}", data, log_path)
+        try:
+
+            def healthy() -> bool:
+                if process.poll() is not None:
+                    raise RuntimeError(f"the console exited:\n{console.log()}")
+                return console.api("GET", "/api/v1/health") is not None
+
+            wait_for("the console to answer /api/v1/health", healthy, timeout_s=60)
+            yield console
+        finally:
+            process.terminate()
+            try:
+                process.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(timeout=5)
+
+
+class SceneClient:
+    """One operator's browser context on the console page, signed in."""
+
+    def __init__(self, console: Console, context: Any, token: str = OPERATOR_TOKEN) -> None:
+        self.console = console
+        self.context = context
+        self.page = context.pages[0] if context.pages else context.new_page()
+        self.page.goto(console.base_url + "/")
+        self.page.fill("#token", token)
+        self.page.click("#login-form button[type=submit]")
+        self.frame = self.page.frame_locator("#scene")
+        self.client_id: int | None = None
+
+    def wait_ready(self, known_ids: set[int] = frozenset()) -> dict[str, Any]:  # type: ignore[assignment]
+        """Wait until the server lists this client with the home camera and the canvas is up."""
+        self.frame.locator("canvas").first.wait_for(timeout=60_000)
+
+        def settled() -> dict[str, Any] | None:
+            state = self.console.scene_state()
+            home = state["home_camera"]
+            for camera in state["clients"]:
+                if camera["client_id"] in known_ids:
+                    continue
+                same = all(
+                    math.isclose(a, b, abs_tol=1e-6)
+                    for a, b in zip(camera["position"] + camera["look_at"],
+                                    home["position"] + home["look_at"], strict=True)
+                ) and math.isclose(camera["fov_rad"], home["fov_rad"], abs_tol=1e-6)  # fmt: skip
+                box = self.canvas_box()
+                if same and box and abs(box["width"] - camera["image_width"]) <= 2:
+                    return camera
+            return None
+
+        camera = wait_for("the scene client to settle on the home camera", settled, 60)
+        self.client_id = camera["client_id"]
+        self.frame.get_by_role("button", name="Plan preview").wait_for(timeout=30_000)
+        return camera
+
+    def canvas_box(self) -> dict[str, float] | None:
+        box: dict[str, float] | None = self.frame.locator("canvas").first.bounding_box()
+        return box
+
+    def camera(self) -> dict[str, Any]:
+        for camera in self.console.scene_state()["clients"]:
+            if camera["client_id"] == self.client_id:
+                return dict(camera)
+        raise KeyError(f"client {self.client_id} is not connected")
+
+    def wall_pixel(self, x_mm: float, y_mm: float) -> tuple[float, float]:
+        """Where the wall point (x, y) mm appears on the page, from the client's own camera
+        (square on to the wall: a pinhole projection along -z)."""
+        camera = self.camera()
+        box = self.canvas_box()
+        assert box is not None
+        cx, cy, distance = camera["position"]
+        lx, ly, _ = camera["look_at"]
+        assert math.isclose(cx, lx, abs_tol=1e-9) and math.isclose(cy, ly, abs_tol=1e-9)
+        focal_px = (camera["image_height"] / 2) / math.tan(camera["fov_rad"] / 2)
+        u = camera["image_width"] / 2 + focal_px * (x_mm / 1000.0 - cx) / distance
+        v = camera["image_height"] / 2 - focal_px * (y_mm / 1000.0 - cy) / distance
+        return (
+            box["x"] + u * box["width"] / camera["image_width"],
+            box["y"] + v * box["height"] / camera["image_height"],
+        )
+
+    def click_wall(self, x_mm: float, y_mm: float) -> None:
+        u, v = self.wall_pixel(x_mm, y_mm)
+        self.page.mouse.click(u, v)
+
+    def button(self, name: str) -> Any:
+        return self.frame.get_by_role("button", name=name, exact=True)
+
+    def tab(self, name: str) -> None:
+        self.frame.get_by_role("tab", name=name).click()
+
+    def close(self) -> None:
+        self.context.close()
+
+
+def launch_client(playwright: Any, profile_dir: Path) -> Any:
+    """A fresh persistent browser context (its own cookies and storage: one operator)."""
+    return playwright.chromium.launch_persistent_context(
+        str(profile_dir),
+        executable_path=str(ensure_chromium()),
+        headless=True,
+        args=BROWSER_ARGS,
+        viewport=VIEWPORT,
+    )
+
+
+def pixel_std(png: bytes) -> float:
+    """Standard deviation of the grey levels of a PNG: 0 for a blank image."""
+    import imageio.v3 as iio
+    import numpy as np
+
+    image = np.asarray(iio.imread(png), dtype=np.float64)
+    grey = image[..., :3].mean(axis=-1) if image.ndim == 3 else image
+    return float(grey.std())

@@ -29,6 +29,7 @@ encoders (``drive_position_mm``): the string pots are what some faults corrupt.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,9 +159,6 @@ class FaultOutcome:
     def within_bound(self) -> bool:
         return self.stopping_mm <= self.allowed_mm
 
-    def recorded_message(self) -> str:
-        return self.run_reason
-
 
 def paper_setup(root: Path = ROOT) -> tuple[RobotConfig, Plan, Plan]:
     """The default robot, the paper's plan, and the approach leg the dispatcher will plan."""
@@ -200,8 +198,6 @@ def run_case(
 ) -> FaultOutcome:
     """Dispatch the paper's plan, strike ``kind`` at ``when`` of segment 1, measure the stop,
     then recover (reset, enable, home as each fault needs) and run the plan again."""
-    import time
-
     wall = time.perf_counter()
     robot, plan, approach = setup or paper_setup()
     sim = SimulatedDrive(robot)

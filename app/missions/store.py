@@ -60,6 +60,19 @@ class MissionStore:
         self.folder = folder
         folder.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
+        self.swept = self._sweep_temporaries()
+
+    def _sweep_temporaries(self) -> list[str]:
+        """Remove what a save killed mid-write left: ``.<name>.json.<random>.tmp``.
+
+        The mission file itself is intact (the write goes to the temporary and is
+        renamed over it), so the half-written temporary is only clutter.
+        """
+        swept = []
+        for tmp in self.folder.glob(".*.json.*.tmp"):
+            tmp.unlink(missing_ok=True)
+            swept.append(tmp.name)
+        return swept
 
     def _path(self, name: str) -> Path:
         return self.folder / f"{validate_mission_name(name)}.json"

@@ -111,3 +111,14 @@ def test_bad_mission_body_names_the_field_and_stores_nothing(client: TestClient,
     assert r.status_code == 422
     assert r.json()["errors"][0]["field"] == "waypoints.0.x_mm"
     assert not (settings.missions_dir / "wall_a.json").exists()
+
+
+def test_temporaries_of_a_killed_save_are_swept_at_start(tmp_path) -> None:
+    from app.missions import MissionStore
+
+    (tmp_path / "wall_a.json").write_text(json.dumps(_mission()))
+    (tmp_path / ".wall_a.json.k3j9x.tmp").write_text('{"name": "wall_a", "waypo')
+    store = MissionStore(tmp_path)
+    assert store.swept == [".wall_a.json.k3j9x.tmp"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["wall_a.json"]
+    assert store.get("wall_a").mission is not None

@@ -126,6 +126,8 @@ class Scene:
         self._trail: list[tuple[float, float]] = []
         self._trail_run: str | None = None
         self._trail_drawn_at = 0.0
+        self._trail_drawn: tuple[Any, ...] = ()
+        self._watched_runs: set[str] = set()
         self._live_shown: tuple[Any, ...] = ()
         self._last_position: tuple[float, float] | None = None
         self._last_fault: str | None = None
@@ -493,6 +495,7 @@ class Scene:
         with self._lock:
             self._trail = []
             self._trail_run = run.run_id
+            self._watched_runs.add(run.run_id)
         self.view.show_replayed_path(np.zeros((0, 2)))
         self.tell_all(
             "Run dispatched", f"run {run.run_id[:8]} of '{run.mission_name}' ({plan.plan_id[:12]})"
@@ -664,9 +667,10 @@ class Scene:
                     self._trail.append(here)
                     del self._trail[:-MAX_TRAIL_POINTS]
             now = time.monotonic()
-            if now - self._trail_drawn_at < TRAIL_PERIOD_S:
-                return
-            self._trail_drawn_at = now
+            drawn = (self._trail_run, len(self._trail), self._trail[-1] if self._trail else None)
+            if drawn == self._trail_drawn or now - self._trail_drawn_at < TRAIL_PERIOD_S:
+                return  # unchanged: send nothing, so idle clients need not render
+            self._trail_drawn, self._trail_drawn_at = drawn, now
             trail = np.array(self._trail).reshape(-1, 2)
         self.view.show_measured_path(trail)
 
@@ -675,37 +679,43 @@ class Scene:
             if live.fault:
                 self.tell_all("Drive fault", live.fault, "red")
             self._last_fault = live.fault
+        with self._lock:
+            if live.run_id is not None:
+                self._watched_runs.add(live.run_id)
+            watched = list(self._watched_runs)
+        ended = [r for r in watched if r != live.run_id or not live.run_active]
+        for run_id in ended:  # also runs too short to be seen running between two polls
+            if self._tell_run_end(run_id):
+                with self._lock:
+                    self._watched_runs.discard(run_id)
+                self._refresh_lists()
         run = (live.run_id, live.run_state)
         now = time.monotonic()
         changed = run != self._last_run
         if changed:
-            previous_id = self._last_run[0]
             self._last_run = run
-            if live.run_id is not None and live.run_state in ("completed", "aborted", "faulted"):
-                self._tell_run_end(live.run_id)
-            elif live.run_id is None and previous_id is not None:
-                self._tell_run_end(previous_id)
-                self._refresh_lists()
-        if changed or (live.run_active and now - self._events_at >= EVENTS_PERIOD_S):
+        if changed or ended or (live.run_active and now - self._events_at >= EVENTS_PERIOD_S):
             self._events_at = now
-            self._show_events(live.run_id or self._last_run[0] or self._trail_run)
+            self._show_events(live.run_id or self._trail_run)
         if now - self._lists_at >= LISTS_PERIOD_S:  # missions saved over REST show up here
             self._refresh_lists()
 
-    def _tell_run_end(self, run_id: str) -> None:
+    def _tell_run_end(self, run_id: str) -> bool:
+        """Tell everyone how ``run_id`` ended; False while it is still active."""
         if self.services.dispatcher is None:
-            return
+            return True
         try:
             info = self.services.dispatcher.get_run(run_id)
         except AppError:
-            return
+            return True
         if info.active:
-            return
+            return False
         colour = "green" if str(info.state) == "completed" else "red"
         reason = f": {info.reason}" if info.reason else ""
         self.tell_all(
             f"Run {info.state}", f"run {run_id[:8]} of '{info.mission_name}'{reason}", colour
         )
+        return True
 
     def _show_events(self, run_id: str | None) -> None:
         if self._panel is None:

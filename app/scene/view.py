@@ -26,6 +26,7 @@ from app.scene.wall_geometry import (
     frame_bars_mm,
     polyline_segments,
     rectangle_mesh,
+    sphere_mesh,
     tube_axis_z_mm,
     tube_centres_x_mm,
     wall_extent_mm,
@@ -49,23 +50,6 @@ _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward b
 WallClick = Callable[[viser.ClientHandle, float, float], None]
 MarkerClick = Callable[[viser.ClientHandle, int], None]
 MarkerDrag = Callable[[viser.ClientHandle, int, str, tuple[float, float] | None], None]
-
-
-def _sphere_mesh(radius: float, rings: int = 6, sectors: int = 10) -> tuple[Array, Any]:
-    """A UV sphere: vertices (V, 3), faces (F, 3)."""
-    theta = np.linspace(0, np.pi, rings + 1)
-    phi = np.linspace(0, 2 * np.pi, sectors, endpoint=False)
-    t, p = np.meshgrid(theta, phi, indexing="ij")
-    vertices = radius * np.stack(
-        [np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1
-    ).reshape(-1, 3)
-    faces = []
-    for r in range(rings):
-        for s in range(sectors):
-            a, b = r * sectors + s, r * sectors + (s + 1) % sectors
-            c, d = a + sectors, b + sectors
-            faces += [[a, c, b], [b, c, d]]
-    return vertices, np.array(faces, dtype=np.uint32)
 
 
 def _segments3(segments_mm: Array, z_mm: float) -> Array:
@@ -327,7 +311,7 @@ class WallView:
         self._marker_count = n
         if n == 0:
             return
-        vertices, faces = _sphere_mesh(length_to_scene(MARKER_RADIUS_MM))
+        vertices, faces = sphere_mesh(length_to_scene(MARKER_RADIUS_MM))
         self._markers = self._scene.add_batched_meshes_simple(
             "/waypoints/markers",
             vertices,

@@ -57,6 +57,28 @@ def cylinder_mesh(
     return vertices, faces
 
 
+def sphere_mesh(
+    radius: float, rings: int = 6, sectors: int = 10
+) -> tuple[Array, NDArray[np.uint32]]:
+    """A UV sphere about the origin, faces wound outwards: vertices (V, 3), faces (F, 3).
+
+    The winding matters beyond looks: a front-side mesh is hit by pointer rays only on
+    faces that face the ray, so an inside-out marker would let clicks through to the wall.
+    """
+    theta = np.linspace(0, np.pi, rings + 1)
+    phi = np.linspace(0, 2 * np.pi, sectors, endpoint=False)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    vertices = radius * np.stack(
+        [np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], axis=-1
+    ).reshape(-1, 3)
+    r, s = np.meshgrid(np.arange(rings), np.arange(sectors), indexing="ij")
+    a = (r * sectors + s).ravel()
+    b = (r * sectors + (s + 1) % sectors).ravel()
+    c, d = a + sectors, b + sectors
+    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([b, d, c], axis=1)])
+    return vertices, faces.astype(np.uint32)
+
+
 def rectangle_mesh(
     x_min: float, x_max: float, y_min: float, y_max: float, z: float
 ) -> tuple[Array, NDArray[np.uint32]]:

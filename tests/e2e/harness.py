@@ -227,6 +227,20 @@ class SceneClient:
         u, v = self.wall_pixel(x_mm, y_mm)
         self.page.mouse.click(u, v)
 
+    def drag_wall(self, start_mm: tuple[float, float], end_mm: tuple[float, float]) -> None:
+        """Press at one wall point (a marker there), move in steps, release at another."""
+        u0, v0 = self.wall_pixel(*start_mm)
+        u1, v1 = self.wall_pixel(*end_mm)
+        mouse = self.page.mouse
+        mouse.move(u0, v0)
+        mouse.down()
+        steps = 20
+        for i in range(1, steps + 1):
+            mouse.move(u0 + (u1 - u0) * i / steps, v0 + (v1 - v0) * i / steps)
+            self.page.wait_for_timeout(40)  # viser throttles drag updates to about 20 Hz
+        self.page.wait_for_timeout(300)
+        mouse.up()
+
     def button(self, name: str) -> Any:
         return self.frame.get_by_role("button", name=name, exact=True)
 

@@ -30,7 +30,7 @@ def test_the_page_loads_and_the_scene_renders(console: Console, operator: SceneC
     assert pixel_std(shot) > 10.0, "the scene looks blank"
 
 
-def test_clicks_on_the_wall_add_waypoints_there_or_are_refused_in_words(
+def test_clicks_add_waypoints_drags_move_them_refusals_say_why(
     console: Console, operator: SceneClient
 ) -> None:
     client = operator
@@ -42,6 +42,16 @@ def test_clicks_on_the_wall_add_waypoints_there_or_are_refused_in_words(
     notice = client.frame.get_by_text("below the 5 N minimum")
     notice.first.wait_for(timeout=20_000)
     assert len(waypoints(console)) == before + 1
+    # Dragging the marker moves its waypoint to where it is released.
+    client.drag_wall((1200.0, 900.0), (1000.0, 1050.0))
+
+    def moved() -> dict[str, Any] | None:
+        point = waypoints(console)[before]
+        return point if point["x_mm"] != added[0]["x_mm"] else None
+
+    point = wait_for("the dragged waypoint", moved, timeout_s=20)
+    assert math.hypot(point["x_mm"] - 1000.0, point["y_mm"] - 1050.0) < 5.0
+    assert len(waypoints(console)) == before + 1  # moved, not added
     client.button("Clear all").click()
     wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
 

@@ -181,3 +181,24 @@ def test_the_live_state_moves_the_platform_and_lists_the_run(scene: Any, service
     assert scene.view._live_platform.position == pytest.approx((0.8, 0.9, 0.006))
     assert "50%" in scene.panel.status.content
     assert "r1" in scene.panel.events.content
+
+
+def test_a_run_too_short_to_be_seen_running_is_still_told_to_everyone(
+    scene: Any, client: FakeClient, services: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    told: list[tuple[str, str]] = []
+    monkeypatch.setattr(
+        scene, "tell_all", lambda title, body, color="blue": told.append((title, body))
+    )
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.plan(client)
+    scene.dispatch(client)
+    run = services.dispatcher.run
+    services.dispatcher.run = type(run)(**{**run.__dict__, "state": "completed"})
+    services.dispatcher.snapshot_value = {"drive": {"state": "operation_enabled"}}  # no run
+    scene._feed.poll_once()
+    assert ("Run completed", f"run {run.run_id[:8]} of 'draft'") in told
+    told.clear()
+    scene._feed.poll_once()
+    assert told == []  # told once

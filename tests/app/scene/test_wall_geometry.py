@@ -10,6 +10,7 @@ from app.scene.wall_geometry import (
     cable_segments_mm,
     cylinder_mesh,
     polyline_segments,
+    sphere_mesh,
     tube_axis_z_mm,
     tube_centres_x_mm,
     wall_extent_mm,
@@ -27,6 +28,21 @@ def test_tubes_stand_one_pitch_apart_across_the_whole_wall(robot: RobotConfig) -
     assert xs.size >= (robot.frame_width_mm // robot.tube_pitch_mm)
     # The tube crowns stay behind the plane the platform moves in.
     assert tube_axis_z_mm(robot) + robot.tube_diameter_mm / 2 < 0
+
+
+def _outward_fraction(vertices: np.ndarray, faces: np.ndarray, axis_mask: np.ndarray) -> float:
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    centre = (a + b + c) / 3 * axis_mask
+    real = np.linalg.norm(normal, axis=1) > 1e-12  # the poles' degenerate triangles
+    return float((np.einsum("ij,ij->i", normal, centre) > 0)[real].mean())
+
+
+def test_meshes_face_outwards_so_pointer_rays_hit_their_near_side() -> None:
+    vertices, faces = sphere_mesh(0.02)
+    assert _outward_fraction(vertices, faces, np.ones(3)) == 1.0
+    vertices, faces = cylinder_mesh(0.03, 2.0)
+    assert _outward_fraction(vertices, faces, np.array([1.0, 0.0, 1.0])) == 1.0
 
 
 def test_the_tube_mesh_is_a_closed_ring_of_quads() -> None:

@@ -190,7 +190,7 @@ async def scene_socket(websocket: WebSocket) -> None:
     try:
         upstream = await connect(
             upstream_url,
-            subprotocols=[protocol],  # type: ignore[list-item]
+            subprotocols=[protocol],
             compression=None,
             max_size=UPSTREAM_MAX_BYTES,
             proxy=None,

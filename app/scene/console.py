@@ -641,8 +641,8 @@ class Scene:
         self._update_trail(live)
         progress = None if live.progress is None else round(live.progress, 3)
         where = None if live.position_mm is None else tuple(round(v) for v in live.position_mm)
-        shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state)
-        shown += (progress, where, self.draft.state.name)
+        shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state,
+                 progress, where, self.draft.state.name)  # fmt: skip
         if shown != self._live_shown:
             self._live_shown = shown
             self._panel.show_live(self._status_md(live), live_md(live), live.progress)

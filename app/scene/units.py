@@ -7,7 +7,6 @@ the scene uses the same axes with ``+y`` up, in metres: one scene unit is ``MM_P
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,7 +42,7 @@ def from_scene(p_units: ArrayLike) -> Array:
     return p[..., :2] * MM_PER_UNIT
 
 
-def _vector3(value: Sequence[float], name: str) -> Array:
+def _vector3(value: ArrayLike, name: str) -> Array:
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (3,):
         raise ClickError(f"the click's {name} must be 3 numbers, got shape {arr.shape}")
@@ -52,9 +51,7 @@ def _vector3(value: Sequence[float], name: str) -> Array:
     return arr
 
 
-def wall_point_mm(
-    ray_origin: Sequence[float], ray_direction: Sequence[float]
-) -> tuple[float, float]:
+def wall_point_mm(ray_origin: ArrayLike, ray_direction: ArrayLike) -> tuple[float, float]:
     """Where a pointer ray (scene units) meets the wall plane z = 0, as (x_mm, y_mm).
 
     p = o + t d with t = -o_z / d_z. A ray parallel to the wall, or one that meets the

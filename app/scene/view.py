@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 import viser
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from app.scene import colors
 from app.scene.units import ClickError, length_to_scene, to_scene, wall_point_mm
@@ -243,7 +243,7 @@ class WallView:
 
     # -- moving things -----------------------------------------------------------------------
 
-    def show_live(self, position_mm: Sequence[float] | None, fault: str | None) -> None:
+    def show_live(self, position_mm: ArrayLike | None, fault: str | None) -> None:
         """Put the real platform and its cables where the drive says it is."""
         if position_mm is None:
             return
@@ -252,7 +252,7 @@ class WallView:
             self._live_platform.position = tuple(to_scene(p, Z_CABLE_MM))
             self._live_cables.points = _segments3(cable_segments_mm(self.robot, p), Z_CABLE_MM)
 
-    def show_ghost(self, position_mm: Sequence[float] | None) -> None:
+    def show_ghost(self, position_mm: ArrayLike | None) -> None:
         """Put the animation's platform at ``position_mm``; None hides it."""
         with self._server.atomic():
             if position_mm is None:

@@ -20,6 +20,10 @@ from cdpr_core.robot import RobotConfig
 
 SCHEMA_VERSION = 1
 MAX_WAYPOINTS = 10_000
+# Ten times the largest frame a robot file allows: a point beyond is a typo, not a place
+# (and its squared distances would overflow); a point inside it but off the frame is an
+# infeasible mission, reported by the planner.
+MAX_COORDINATE_MM = 1_000_000.0
 PROFILE_KINDS = ("trapezoid", "equal_thirds", "s_curve", "time_optimal")
 # The limits each kind cannot do without; time_optimal takes its limits from the robot.
 _NEEDED_LIMITS = {
@@ -57,8 +61,18 @@ class Waypoint(BaseModel):
         },
     )
 
-    x_mm: float = Field(description="x on the wall, mm from the left anchors", examples=[200.0])
-    y_mm: float = Field(description="y on the wall, mm above the bottom anchors", examples=[1300.0])
+    x_mm: float = Field(
+        ge=-MAX_COORDINATE_MM,
+        le=MAX_COORDINATE_MM,
+        description="x on the wall, mm from the left anchors",
+        examples=[200.0],
+    )
+    y_mm: float = Field(
+        ge=-MAX_COORDINATE_MM,
+        le=MAX_COORDINATE_MM,
+        description="y on the wall, mm above the bottom anchors",
+        examples=[1300.0],
+    )
     dwell_s: float = Field(
         0.0, ge=0, le=3600, description="Hold time for the camera at this point, s"
     )

@@ -75,7 +75,8 @@ def get_samples(
     services: ServicesDep,
     _: Viewer,
     rate_hz: Annotated[
-        float, Query(gt=0, le=10_000, description="Samples per second wanted, Hz")
+        float,
+        Query(gt=0, le=10_000, allow_inf_nan=False, description="Samples per second wanted, Hz"),
     ] = 50.0,
     accept: Annotated[str | None, Header()] = None,
 ) -> Any:

@@ -12,6 +12,7 @@ machinery sends are declared on every operation they can reach, not route by rou
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -20,7 +21,13 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
-from app.api.schemas import MISSION_NAME_PATTERN, MISSION_NAME_RULE, Problem
+from app.api.schemas import (
+    IDEMPOTENCY_KEY_PATTERN,
+    IDEMPOTENCY_KEY_RULE,
+    MISSION_NAME_PATTERN,
+    MISSION_NAME_RULE,
+    Problem,
+)
 from app.errors import AppError
 from cdpr_core import CdprError, InputError, KinematicsError, PlanningError
 
@@ -29,12 +36,17 @@ PROBLEM = "application/problem+json"
 
 
 PROBLEM_REF = "#/components/schemas/Problem"
+PATTERN_RULES = {  # a pattern a value did not match, said in words
+    MISSION_NAME_PATTERN: MISSION_NAME_RULE,
+    IDEMPOTENCY_KEY_PATTERN: IDEMPOTENCY_KEY_RULE,
+}
 # Sent by the machinery around the handlers: (status, description, which operations).
 SHARED_PROBLEMS = (
     (401, "No token, or not a valid one", "secured"),
     (403, "The token's role may not do this", "secured"),
     (400, "The body is not JSON, or nested too deeply", "body"),
     (413, "The body is over the size limit", "body"),
+    (415, "The body is not sent as application/json", "body"),
     (422, "A parameter or the body is not valid", "input"),
 )
 
@@ -47,7 +59,19 @@ def problem(
     **extra: Any,
 ) -> JSONResponse:
     body = {"type": "about:blank", "title": title, "status": status, "detail": detail, **extra}
-    return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
+    return JSONResponse(_json_safe(body), status_code=status, media_type=PROBLEM, headers=headers)
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN and infinity, which JSON cannot carry, as null: a violation at a singular pose
+    (the platform on an anchor) has NaN speeds and tensions, and must still be answered."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def declare_problems(document: dict[str, Any]) -> dict[str, Any]:
@@ -93,8 +117,13 @@ def _validation_errors(errors: list[Any]) -> list[dict[str, str]]:
         reason = str(err.get("msg", "invalid"))
         if err.get("type") == "finite_number":
             reason = "must be a finite number (NaN and infinity are refused)"
-        elif (err.get("ctx") or {}).get("pattern") == MISSION_NAME_PATTERN:
-            reason = MISSION_NAME_RULE
+        elif (err.get("ctx") or {}).get("pattern") in PATTERN_RULES:
+            reason = PATTERN_RULES[err["ctx"]["pattern"]]
+        elif err.get("type") == "json_invalid":  # its loc is ("body", character offset)
+            where = err.get("loc", ("body", "?"))[-1]
+            words = (err.get("ctx") or {}).get("error", "")
+            out.append({"field": "body", "reason": f"not JSON at character {where}: {words}"})
+            continue
         out.append({"field": _field_path(tuple(err.get("loc", ()))), "reason": reason})
     return out
 
@@ -146,7 +175,11 @@ def install_problem_handlers(app: FastAPI) -> None:
         return problem(422, "Rejected by the planner", str(exc))
 
     @app.exception_handler(RequestValidationError)
-    async def _request(_: Request, exc: RequestValidationError) -> JSONResponse:
+    async def _request(request: Request, exc: RequestValidationError) -> JSONResponse:
+        if isinstance(exc.body, bytes):  # FastAPI keeps a body not sent as JSON as bytes
+            sent = request.headers.get("content-type") or "no Content-Type"
+            detail = f"send the body as application/json (this one came as {sent})"
+            return problem(415, "Unsupported media type", detail)
         errors = _validation_errors(list(exc.errors()))
         detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors[:10])
         return problem(422, "Invalid request", detail or "the request is not valid", errors=errors)
@@ -162,8 +195,10 @@ def install_problem_handlers(app: FastAPI) -> None:
         headers = dict(exc.headers or {})
         if exc.status_code == 405:  # RFC 9110: Allow lists every method of the resource
             headers["Allow"] = _allowed_methods(request)
-        title = titles.get(exc.status_code, "Error")
-        return problem(exc.status_code, title, str(exc.detail), headers or None)
+        title, detail = titles.get(exc.status_code, "Error"), str(exc.detail)
+        if detail == "There was an error parsing the body":  # FastAPI's words for it
+            detail = "the body cannot be read as JSON: not UTF-8, or nested too deeply"
+        return problem(exc.status_code, title, detail, headers or None)
 
     @app.exception_handler(RecursionError)
     async def _deep(_: Request, __: RecursionError) -> JSONResponse:

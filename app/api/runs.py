@@ -7,14 +7,11 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Path, Query, Response, status
 
 from app.api.deps import Operator, ServicesDep, Viewer
-from app.api.schemas import Problem, RunCreate, RunList, RunOut
+from app.api.schemas import IDEMPOTENCY_KEY_PATTERN, Problem, RunCreate, RunList, RunOut
 from app.idempotency import IdempotencyStore
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
-# What the store accepts (printable, 1 to 200), as the schema can say it: visible ASCII
-# with no space at either end (HTTP strips those, leaving a different key).
-IDEMPOTENCY_KEY_PATTERN = r"^[!-~]([ -~]*[!-~])?$"
 RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
 
 

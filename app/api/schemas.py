@@ -23,6 +23,10 @@ MISSION_NAME_RULE = (
     "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', starting "
     "with a letter or digit, with no '..', no final '.' and no path separators"
 )
+# What the idempotency store accepts (printable, 1 to 200), as the schema can say it:
+# visible ASCII with no space at either end (HTTP strips those, leaving another key).
+IDEMPOTENCY_KEY_PATTERN = r"^[!-~]([ -~]*[!-~])?$"
+IDEMPOTENCY_KEY_RULE = "an Idempotency-Key is 1 to 200 characters of visible ASCII and spaces"
 
 
 class Problem(BaseModel):

@@ -33,12 +33,14 @@ def _load(tmp_path: Path, raw: bytes, model: type[Mission] | type[RobotConfig] =
     return model.load(path)
 
 
+# C1: every 7th truncation of the paper's mission file
 @pytest.mark.parametrize("cut", range(1, len(PAPER.rstrip()), 7))
 def test_a_truncated_mission_file_is_refused_as_invalid_json(tmp_path: Path, cut: int) -> None:
     with pytest.raises(MissionFileError, match=r"file\.json: .*(Invalid JSON|EOF)"):
         _load(tmp_path, PAPER[:cut])
 
 
+# C2: a file from a newer console, with a field this one does not know
 def test_a_file_from_a_newer_console_says_to_update_first(tmp_path: Path) -> None:
     newer = json.loads(PAPER)
     newer.update(schema_version=2, camera={"exposure_ms": 4})  # a field version 2 added
@@ -49,6 +51,7 @@ def test_a_file_from_a_newer_console_says_to_update_first(tmp_path: Path) -> Non
     assert message.index("schema_version") < message.index("camera")  # the cause comes first
 
 
+# C3: hand-edited nonsense, one kind per row
 @pytest.mark.parametrize(
     ("raw", "message"),
     [
@@ -94,6 +97,7 @@ def _edited(draw: st.DrawFn, document: dict[str, Any]) -> dict[str, Any]:
         return edited
 
 
+# C4: any one edit of a mission file
 @given(_edited(json.loads(PAPER)))
 def test_any_one_edit_of_a_mission_file_loads_or_is_refused_in_words(edited: dict) -> None:
     try:  # any other exception fails the test
@@ -102,6 +106,7 @@ def test_any_one_edit_of_a_mission_file_loads_or_is_refused_in_words(edited: dic
         assert exc.errors() and str(exc).strip()
 
 
+# C5: any one edit of a robot file
 @given(_edited(ROBOT))
 def test_any_one_edit_of_a_robot_file_gives_a_possible_robot_or_says_why(edited: dict) -> None:
     try:
@@ -116,6 +121,7 @@ def test_any_one_edit_of_a_robot_file_gives_a_possible_robot_or_says_why(edited:
     assert margin <= robot.home_y_mm <= robot.frame_height_mm - margin
 
 
+# C6: a robot file whose geometry is impossible
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [
@@ -133,6 +139,7 @@ def test_an_impossible_robot_file_names_the_field(
         _load(tmp_path, json.dumps({**ROBOT, field: value}).encode(), RobotConfig)
 
 
+# C7: a mission that loads but whose plan could not be held
 def _slow(profile: dict[str, Any], dwell_s: float = 0.0, rate_hz: float = 1000.0) -> Mission:
     return Mission.model_validate(
         {

@@ -43,6 +43,8 @@ Z_CABLE_MM = 6.0
 Z_MARKER_MM = 10.0
 PLATFORM_SIZE_MM = (120.0, 90.0, 50.0)
 MARKER_RADIUS_MM = 22.0
+ANCHOR_RADIUS_MM = 30.0
+LABEL_OFFSET_MM = np.array([20.0, 20.0])  # a waypoint label beside its marker
 MAX_LABELS = 100
 CAMERA_FOV_DEG = 50.0
 _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
@@ -85,10 +87,10 @@ class WallView:
         )
         self._ghost.visible = False
         self._ghost_cables.visible = False
-        self._planned = self._add_lines("/path/planned", colors.PATH_PLANNED, 0.004)
-        self._bad = self._add_lines("/path/violations", colors.SEGMENT_BAD, 0.012)
-        self._measured = self._add_lines("/path/measured", colors.PATH_MEASURED, 0.005)
-        self._replayed = self._add_lines("/path/replayed", (0, 120, 200), 0.005)
+        self._planned = self._add_lines("/path/planned", colors.PATH_PLANNED, 4.0)
+        self._bad = self._add_lines("/path/violations", colors.SEGMENT_BAD, 12.0)
+        self._measured = self._add_lines("/path/measured", colors.PATH_MEASURED, 5.0)
+        self._replayed = self._add_lines("/path/replayed", colors.PATH_REPLAYED, 5.0)
         home = self.robot.home_mm
         self.show_live(home, None)
 
@@ -154,7 +156,11 @@ class WallView:
             self._scene.add_box(
                 f"/frame/bar{i}",
                 color=colors.FRAME,
-                dimensions=(length_to_scene(size[0]), length_to_scene(size[1]), 0.03),
+                dimensions=(
+                    length_to_scene(size[0]),
+                    length_to_scene(size[1]),
+                    length_to_scene(30.0),
+                ),
                 position=tuple(to_scene(centre, -5.0)),
                 cast_shadow=False,
                 receive_shadow=False,
@@ -165,7 +171,7 @@ class WallView:
             name = f"P{i + 1}"
             self._scene.add_icosphere(
                 f"/frame/anchor{i + 1}",
-                radius=0.03,
+                radius=length_to_scene(ANCHOR_RADIUS_MM),
                 color=colors.ANCHOR,
                 position=tuple(to_scene(anchor, Z_CABLE_MM)),
             )
@@ -173,7 +179,7 @@ class WallView:
             self._scene.add_label(
                 f"/frame/anchor{i + 1}/label",
                 f"{name} ({'driven' if i in (1, 2) else 'passive'} L{i + 1})",
-                position=(0.04 * dx, 0.04 * dy, 0.0),
+                position=(length_to_scene(40.0 * dx), length_to_scene(40.0 * dy), 0.0),
                 anchor=placement,  # type: ignore[arg-type]
             )
 
@@ -214,8 +220,8 @@ class WallView:
             root + "/platform/camera",
             fov=math.radians(60),
             aspect=4 / 3,
-            scale=0.06,
-            thickness=0.003,
+            scale=length_to_scene(60.0),
+            thickness=length_to_scene(3.0),
             color=(20, 20, 20),
             wxyz=_LOOK_AT_WALL,
             position=(0.0, 0.0, -0.001),
@@ -225,7 +231,7 @@ class WallView:
             root + "/cables",
             np.zeros((4, 2, 3)),
             cable_colours,
-            thickness=0.007 if opacity is None else 0.003,
+            thickness=length_to_scene(7.0 if opacity is None else 3.0),
         )
         return frame, cables
 
@@ -236,9 +242,13 @@ class WallView:
         per_cable = np.array([passive, driven, driven, passive], dtype=np.uint8)
         return np.repeat(per_cable[:, None, :], 2, axis=1)
 
-    def _add_lines(self, name: str, colour: colors.RGB, thickness: float) -> Any:
+    def _add_lines(self, name: str, colour: colors.RGB, thickness_mm: float) -> Any:
         return self._scene.add_line_segments(
-            name, np.zeros((1, 2, 3)), colour, thickness=thickness, visible=False
+            name,
+            np.zeros((1, 2, 3)),
+            colour,
+            thickness=length_to_scene(thickness_mm),
+            visible=False,
         )
 
     # -- moving things -----------------------------------------------------------------------
@@ -331,7 +341,7 @@ class WallView:
             self._labels.pop().remove()
         for i in range(wanted):
             text = f"{i + 1} {labels[i]}" if i < len(labels) else str(i + 1)
-            position = tuple(to_scene(points[i], Z_MARKER_MM) + np.array([0.02, 0.02, 0.0]))
+            position = tuple(to_scene(points[i] + LABEL_OFFSET_MM, Z_MARKER_MM))
             if i < len(self._labels):
                 self._labels[i].text = text
                 self._labels[i].position = position
@@ -394,5 +404,5 @@ class WallView:
             self._markers.batched_positions = positions
             if index < len(self._labels):
                 self._labels[index].position = tuple(
-                    to_scene(point_mm, Z_MARKER_MM) + np.array([0.02, 0.02, 0.0])
+                    to_scene(np.asarray(point_mm) + LABEL_OFFSET_MM, Z_MARKER_MM)
                 )

@@ -223,12 +223,20 @@ class SceneClient:
             box["y"] + v * box["height"] / camera["image_height"],
         )
 
+    def dismiss_notices(self) -> None:
+        """Close the scene's notifications: they stack over the wall's left side."""
+        self.frame.locator(".mantine-Notification-closeButton").evaluate_all(
+            "buttons => buttons.forEach((b) => b.click())"
+        )
+
     def click_wall(self, x_mm: float, y_mm: float) -> None:
+        self.dismiss_notices()
         u, v = self.wall_pixel(x_mm, y_mm)
         self.page.mouse.click(u, v)
 
     def drag_wall(self, start_mm: tuple[float, float], end_mm: tuple[float, float]) -> None:
         """Press at one wall point (a marker there), move in steps, release at another."""
+        self.dismiss_notices()
         u0, v0 = self.wall_pixel(*start_mm)
         u1, v1 = self.wall_pixel(*end_mm)
         mouse = self.page.mouse

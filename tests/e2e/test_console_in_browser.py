@@ -97,6 +97,31 @@ def test_plan_dispatch_and_watch_the_run_complete(console: Console, operator: Sc
     wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
 
 
+def test_a_drive_fault_is_told_in_words_in_the_scene(
+    console: Console, operator: SceneClient
+) -> None:
+    client = operator
+    for x_mm, y_mm in ((900.0, 800.0), (1300.0, 900.0)):
+        n = len(waypoints(console))
+        client.click_wall(x_mm, y_mm)
+        wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n, timeout_s=20)
+    client.button("Plan preview").click()
+    wait_for("the preview", lambda: (console.scene_state()["preview"] or {}).get("dispatchable"))
+    console.api("POST", "/api/v1/drive/enable")
+    console.api("POST", "/api/v1/drive/home")
+    console.api("POST", "/api/v1/drive/sim/faults", {"kind": "following_error"})  # L3 jams
+    client.tab("Run")
+    client.button("Dispatch previewed plan").click()
+    client.frame.get_by_text("Drive fault").first.wait_for(timeout=30_000)
+    client.frame.get_by_text("following").first.wait_for(timeout=30_000)
+    client.frame.get_by_text("Run faulted").first.wait_for(timeout=30_000)
+    client.button("Fault reset").click()
+    wait_for("the fault reset", lambda: not console.api("GET", "/api/v1/drive")["fault"])
+    client.tab("Plan")
+    client.button("Clear all").click()
+    wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
+
+
 def test_two_operators_see_the_same_draft(
     console: Console, operator: SceneClient, open_client: Callable[..., SceneClient]
 ) -> None:

@@ -12,7 +12,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from app.api import drive, health, missions, pages, plans, runs, telemetry
+from app.api import drive, health, missions, pages, plans, runs, security_headers, telemetry
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
@@ -98,4 +98,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(security_headers.SecurityHeaders)  # outermost: on 413s too
     return app

@@ -28,6 +28,7 @@ from app.api.schemas import (
     MISSION_NAME_RULE,
     Problem,
 )
+from app.api.security_headers import headers_for
 from app.errors import AppError
 from cdpr_core import CdprError, InputError, KinematicsError, PlanningError
 
@@ -207,4 +208,6 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
         log.error("unexpected %s on %s %s", type(exc).__name__, request.method, request.url.path)
-        return problem(500, "Internal error", "the console hit an unexpected error; see its log")
+        detail = "the console hit an unexpected error; see its log"
+        # Sent by ServerErrorMiddleware, outside the app's middleware: its headers are set here.
+        return problem(500, "Internal error", detail, headers_for(request.scope))

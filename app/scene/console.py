@@ -17,7 +17,6 @@ import gzip
 import json
 import logging
 import threading
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,23 +34,18 @@ from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
 from app.scene.summary import (
     bad_segments,
-    events_md,
-    live_md,
     plan_summary_md,
     waypoint_table_md,
 )
 from app.scene.units import ClickError
 from app.scene.view import WallView
+from app.scene.watch import RunWatch
 from cdpr_core import CdprError, Mission, Plan, PlanningError, plan_id_for, workspace_map
 
 log = logging.getLogger("cdpr.scene")
 
 LOOPBACK = "127.0.0.1"
 WORKSPACE_RESOLUTION_MM = 20.0
-TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
-EVENTS_PERIOD_S = 1.0
-LISTS_PERIOD_S = 5.0
-MAX_TRAIL_POINTS = 20_000
 RUN_LIST_LIMIT = 30
 
 P = ParamSpec("P")
@@ -123,21 +117,10 @@ class Scene:
         self._selected: int | None = None
         self._preview: Preview | None = None
         self._track: Track | None = None
-        self._trail: list[tuple[float, float]] = []
-        self._trail_run: str | None = None
-        self._trail_drawn_at = 0.0
-        self._trail_drawn: tuple[Any, ...] = ()
-        self._watched_runs: set[str] = set()
-        self._live_shown: tuple[Any, ...] = ()
-        self._last_position: tuple[float, float] | None = None
-        self._last_fault: str | None = None
-        self._last_run: tuple[str | None, str | None] = (None, None)
-        self._events_at = 0.0
-        self._events_count = -1
         self._drag_origin: dict[int, tuple[float, float]] = {}
         self._client_page: dict[str, bytes] = {}
         self._lists_shown: tuple[list[str], list[str]] = ([], [])
-        self._lists_at = 0.0
+        self._watch: RunWatch | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -156,6 +139,14 @@ class Scene:
         self._view.on_marker_drag(self.drag_waypoint)
         self.draft.on_change(self._draft_changed)
         self._draft_changed(self.draft.state)
+        self._watch = RunWatch(
+            self.services,
+            self._view,
+            self._panel,
+            tell_all=lambda title, body, color: self.tell_all(title, body, color),
+            draft_name=lambda: self.draft.state.name,
+            refresh_lists=self._refresh_lists,
+        )
         self._refresh_lists()
         self._player.start()
         self._feed.start()
@@ -492,10 +483,8 @@ class Scene:
             self.services.plans.remember(preview.plan)
             plan = self.services.plans.get(preview.plan.plan_id)
         run = self._dispatcher().dispatch(plan, move_to_start=True)
-        with self._lock:
-            self._trail = []
-            self._trail_run = run.run_id
-            self._watched_runs.add(run.run_id)
+        if self._watch is not None:
+            self._watch.watch(run.run_id)
         self.view.show_replayed_path(np.zeros((0, 2)))
         self.tell_all(
             "Run dispatched", f"run {run.run_id[:8]} of '{run.mission_name}' ({plan.plan_id[:12]})"
@@ -616,117 +605,19 @@ class Scene:
             for info in self.services.dispatcher.list_runs(RUN_LIST_LIMIT, 0):
                 runs.append(f"{info.run_id} {info.mission_name} {info.state}")
         with self._lock:
-            self._lists_at = time.monotonic()
             if (missions, runs) == self._lists_shown:
                 return
             self._lists_shown = (missions, runs)
         self.panel.show_lists(missions, runs)
 
-    # -- the live feed -----------------------------------------------------------------------
+    # -- the live feed: its effects are app.scene.watch's ------------------------------------
 
     def _read_live(self) -> Mapping[str, Any] | None:
-        dispatcher = self.services.dispatcher
-        if dispatcher is not None:
-            snapshot: Mapping[str, Any] = dispatcher.snapshot()
-            return snapshot
-        drive = self.services.drive
-        return None if drive is None else {"drive": drive.telemetry().to_dict()}
+        return None if self._watch is None else self._watch.read()
 
     def _show_live(self, live: LiveState) -> None:
-        if self._view is None or self._panel is None:
-            return
-        if live.position_mm is not None and live.position_mm != self._last_position:
-            self._last_position = live.position_mm
-            self._view.show_live(live.position_mm, live.fault)
-        self._update_trail(live)
-        progress = None if live.progress is None else round(live.progress, 3)
-        where = None if live.position_mm is None else tuple(round(v) for v in live.position_mm)
-        shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state,
-                 progress, where, self.draft.state.name)  # fmt: skip
-        if shown != self._live_shown:
-            self._live_shown = shown
-            self._panel.show_live(self._status_md(live), live_md(live), live.progress)
-        self._tell_changes(live)
-
-    def _status_md(self, live: LiveState) -> str:
-        run = "no run"
-        if live.run_id:
-            pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
-            run = f"run `{live.run_state}`{pct}"
-        fault = " — **FAULT**" if live.fault else ""
-        return f"Draft **{self.draft.state.name}** · drive `{live.drive_state}` · {run}{fault}"
-
-    def _update_trail(self, live: LiveState) -> None:
-        with self._lock:
-            if live.run_id is not None and live.run_id != self._trail_run:
-                self._trail, self._trail_run = [], live.run_id
-            here = live.position_mm
-            if live.run_active and here is not None:
-                last = self._trail[-1] if self._trail else None
-                if last is None or np.hypot(here[0] - last[0], here[1] - last[1]) >= 1.0:
-                    self._trail.append(here)
-                    del self._trail[:-MAX_TRAIL_POINTS]
-            now = time.monotonic()
-            drawn = (self._trail_run, len(self._trail), self._trail[-1] if self._trail else None)
-            if drawn == self._trail_drawn or now - self._trail_drawn_at < TRAIL_PERIOD_S:
-                return  # unchanged: send nothing, so idle clients need not render
-            self._trail_drawn, self._trail_drawn_at = drawn, now
-            trail = np.array(self._trail).reshape(-1, 2)
-        self.view.show_measured_path(trail)
-
-    def _tell_changes(self, live: LiveState) -> None:
-        if live.fault != self._last_fault:
-            if live.fault:
-                self.tell_all("Drive fault", live.fault, "red")
-            self._last_fault = live.fault
-        with self._lock:
-            if live.run_id is not None:
-                self._watched_runs.add(live.run_id)
-            watched = list(self._watched_runs)
-        ended = [r for r in watched if r != live.run_id or not live.run_active]
-        for run_id in ended:  # also runs too short to be seen running between two polls
-            if self._tell_run_end(run_id):
-                with self._lock:
-                    self._watched_runs.discard(run_id)
-                self._refresh_lists()
-        run = (live.run_id, live.run_state)
-        now = time.monotonic()
-        changed = run != self._last_run
-        if changed:
-            self._last_run = run
-        if changed or ended or (live.run_active and now - self._events_at >= EVENTS_PERIOD_S):
-            self._events_at = now
-            self._show_events(live.run_id or self._trail_run)
-        if now - self._lists_at >= LISTS_PERIOD_S:  # missions saved over REST show up here
-            self._refresh_lists()
-
-    def _tell_run_end(self, run_id: str) -> bool:
-        """Tell everyone how ``run_id`` ended; False while it is still active."""
-        if self.services.dispatcher is None:
-            return True
-        try:
-            info = self.services.dispatcher.get_run(run_id)
-        except AppError:
-            return True
-        if info.active:
-            return False
-        colour = "green" if str(info.state) == "completed" else "red"
-        reason = f": {info.reason}" if info.reason else ""
-        self.tell_all(
-            f"Run {info.state}", f"run {run_id[:8]} of '{info.mission_name}'{reason}", colour
-        )
-        return True
-
-    def _show_events(self, run_id: str | None) -> None:
-        if self._panel is None:
-            return
-        events: list[dict[str, Any]] = []
-        if run_id is not None and self.services.dispatcher is not None:
-            try:
-                events = self.services.dispatcher.events(run_id)
-            except AppError:
-                events = []
-        self._panel.show_events(events_md(run_id, events))
+        if self._watch is not None:
+            self._watch.show(live)
 
 
 def _camera_of(client: viser.ClientHandle) -> dict[str, Any]:

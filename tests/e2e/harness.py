@@ -38,6 +38,10 @@ BROWSER_ARGS = [
 OPERATOR_TOKEN = "e2e-operator-token"
 VIEWER_TOKEN = "e2e-viewer-token"
 VIEWPORT = {"width": 1280, "height": 800}
+# Bounded waits, generous because the machine may be shared: a software renderer on a
+# busy 2-CPU box can take tens of seconds to draw one frame of the scene.
+UI_TIMEOUT_MS = 120_000
+SERVER_TIMEOUT_S = 120.0
 T = TypeVar("T")
 
 
@@ -58,7 +62,7 @@ def free_port() -> int:
         return port
 
 
-def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = 30.0) -> T:
+def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = SERVER_TIMEOUT_S) -> T:
     """Poll ``probe`` until it returns something truthy; TimeoutError naming ``what``."""
     deadline = time.monotonic() + timeout_s
     last: Any = None
@@ -147,7 +151,7 @@ def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console
                     raise RuntimeError(f"the console exited:\n{console.log()}")
                 return console.api("GET", "/api/v1/health") is not None
 
-            wait_for("the console to answer /api/v1/health", healthy, timeout_s=60)
+            wait_for("the console to answer /api/v1/health", healthy)
             yield console
         finally:
             process.terminate()
@@ -173,7 +177,7 @@ class SceneClient:
 
     def wait_ready(self, known_ids: set[int] = frozenset()) -> dict[str, Any]:  # type: ignore[assignment]
         """Wait until the server lists this client with the home camera and the canvas is up."""
-        self.frame.locator("canvas").first.wait_for(timeout=60_000)
+        self.frame.locator("canvas").first.wait_for()
 
         def settled() -> dict[str, Any] | None:
             state = self.console.scene_state()
@@ -191,9 +195,9 @@ class SceneClient:
                     return camera
             return None
 
-        camera = wait_for("the scene client to settle on the home camera", settled, 60)
+        camera = wait_for("the scene client to settle on the home camera", settled)
         self.client_id = camera["client_id"]
-        self.frame.get_by_role("button", name="Plan preview").wait_for(timeout=30_000)
+        self.frame.get_by_role("button", name="Plan preview").wait_for()
         return camera
 
     def canvas_box(self) -> dict[str, float] | None:
@@ -261,13 +265,15 @@ class SceneClient:
 
 def launch_client(playwright: Any, profile_dir: Path) -> Any:
     """A fresh persistent browser context (its own cookies and storage: one operator)."""
-    return playwright.chromium.launch_persistent_context(
+    context = playwright.chromium.launch_persistent_context(
         str(profile_dir),
         executable_path=str(ensure_chromium()),
         headless=True,
         args=BROWSER_ARGS,
         viewport=VIEWPORT,
     )
+    context.set_default_timeout(UI_TIMEOUT_MS)
+    return context
 
 
 def pixel_std(png: bytes) -> float:

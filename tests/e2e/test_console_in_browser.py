@@ -36,11 +36,11 @@ def test_clicks_add_waypoints_drags_move_them_refusals_say_why(
     client = operator
     before = len(waypoints(console))
     client.click_wall(1200.0, 900.0)
-    added = wait_for("the waypoint", lambda: waypoints(console)[before:], timeout_s=20)
+    added = wait_for("the waypoint", lambda: waypoints(console)[before:])
     assert math.hypot(added[0]["x_mm"] - 1200.0, added[0]["y_mm"] - 900.0) < 5.0
     client.click_wall(150.0, 150.0)  # a slack cable there
     notice = client.frame.get_by_text("below the 5 N minimum")
-    notice.first.wait_for(timeout=20_000)
+    notice.first.wait_for()
     assert len(waypoints(console)) == before + 1
     # Dragging the marker moves its waypoint to where it is released.
     client.drag_wall((1200.0, 900.0), (1000.0, 1050.0))
@@ -49,11 +49,11 @@ def test_clicks_add_waypoints_drags_move_them_refusals_say_why(
         point = waypoints(console)[before]
         return point if point["x_mm"] != added[0]["x_mm"] else None
 
-    point = wait_for("the dragged waypoint", moved, timeout_s=20)
+    point = wait_for("the dragged waypoint", moved)
     assert math.hypot(point["x_mm"] - 1000.0, point["y_mm"] - 1050.0) < 5.0
     assert len(waypoints(console)) == before + 1  # moved, not added
     client.button("Clear all").click()
-    wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
+    wait_for("an empty draft", lambda: not waypoints(console))
 
 
 def test_plan_dispatch_and_watch_the_run_complete(console: Console, operator: SceneClient) -> None:
@@ -61,9 +61,9 @@ def test_plan_dispatch_and_watch_the_run_complete(console: Console, operator: Sc
     for x_mm, y_mm in ((1200.0, 900.0), (800.0, 1000.0)):
         n = len(waypoints(console))
         client.click_wall(x_mm, y_mm)
-        wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n, timeout_s=20)
+        wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n)
     client.button("Plan preview").click()
-    preview = wait_for("the preview", lambda: console.scene_state()["preview"], timeout_s=30)
+    preview = wait_for("the preview", lambda: console.scene_state()["preview"])
     assert preview["feasible"] and preview["dispatchable"]
     client.tab("Run")
     client.button("Enable").click()
@@ -85,16 +85,15 @@ def test_plan_dispatch_and_watch_the_run_complete(console: Console, operator: Sc
             ),
             None,
         ),  # fmt: skip
-        timeout_s=60,
     )
     assert run["state"] == "completed", run
     assert run["plan_id"] == preview["plan_id"]  # exactly the previewed plan
-    client.frame.get_by_text("Run completed").first.wait_for(timeout=20_000)
+    client.frame.get_by_text("Run completed").first.wait_for()
     report = console.api("GET", f"/api/v1/runs/{run['run_id']}/report")
     assert report["n_captured"] == 2
     client.tab("Plan")
     client.button("Clear all").click()
-    wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
+    wait_for("an empty draft", lambda: not waypoints(console))
 
 
 def test_a_drive_fault_is_told_in_words_in_the_scene(
@@ -104,7 +103,7 @@ def test_a_drive_fault_is_told_in_words_in_the_scene(
     for x_mm, y_mm in ((900.0, 800.0), (1300.0, 900.0)):
         n = len(waypoints(console))
         client.click_wall(x_mm, y_mm)
-        wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n, timeout_s=20)
+        wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n)
     client.button("Plan preview").click()
     wait_for("the preview", lambda: (console.scene_state()["preview"] or {}).get("dispatchable"))
     console.api("POST", "/api/v1/drive/enable")
@@ -112,14 +111,14 @@ def test_a_drive_fault_is_told_in_words_in_the_scene(
     console.api("POST", "/api/v1/drive/sim/faults", {"kind": "following_error"})  # L3 jams
     client.tab("Run")
     client.button("Dispatch previewed plan").click()
-    client.frame.get_by_text("Drive fault").first.wait_for(timeout=30_000)
-    client.frame.get_by_text("following").first.wait_for(timeout=30_000)
-    client.frame.get_by_text("Run faulted").first.wait_for(timeout=30_000)
+    client.frame.get_by_text("Drive fault").first.wait_for()
+    client.frame.get_by_text("following").first.wait_for()
+    client.frame.get_by_text("Run faulted").first.wait_for()
     client.button("Fault reset").click()
     wait_for("the fault reset", lambda: not console.api("GET", "/api/v1/drive")["fault"])
     client.tab("Plan")
     client.button("Clear all").click()
-    wait_for("an empty draft", lambda: not waypoints(console), timeout_s=20)
+    wait_for("an empty draft", lambda: not waypoints(console))
 
 
 def test_two_operators_see_the_same_draft(
@@ -129,12 +128,12 @@ def test_two_operators_see_the_same_draft(
     second = open_client()
     second.wait_ready(known_ids={first.client_id} if first.client_id is not None else set())
     second.click_wall(1000.0, 700.0)
-    wait_for("the waypoint", lambda: waypoints(console), timeout_s=20)
+    wait_for("the waypoint", lambda: waypoints(console))
     # The first operator's panel lists the waypoint the second one added.
-    first.frame.get_by_text("1 waypoint").first.wait_for(timeout=20_000)
+    first.frame.get_by_text("1 waypoint").first.wait_for()
     assert len(console.scene_state()["clients"]) >= 2
     first.button("Clear all").click()
-    second.frame.get_by_text("0 waypoints").first.wait_for(timeout=20_000)
+    second.frame.get_by_text("0 waypoints").first.wait_for()
 
 
 def test_the_emergency_stop_stops_the_drive_from_any_signed_in_page(
@@ -145,9 +144,9 @@ def test_the_emergency_stop_stops_the_drive_from_any_signed_in_page(
     console.api("POST", "/api/v1/drive/enable")
     assert console.api("GET", "/api/v1/drive")["state"] == "operation_enabled"
     viewer = open_client(VIEWER_TOKEN)  # the page's stop works for viewers too
-    viewer.page.locator("#session").get_by_text("viewer").wait_for(timeout=20_000)
+    viewer.page.locator("#session").get_by_text("viewer").wait_for()
     viewer.page.click("#estop")
-    viewer.page.get_by_text("Emergency stop accepted").wait_for(timeout=20_000)
+    viewer.page.get_by_text("Emergency stop accepted").wait_for()
     stopped = wait_for(
         "the drive to stop",
         lambda: (

@@ -45,21 +45,8 @@ MEDIA_TYPES = {
     "png": "image/png",
     "ico": "image/x-icon",
 }
-PAGE_HEADERS = {
-    "Content-Security-Policy": (
-        "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'; "
-        "frame-src 'self'; connect-src 'self'; frame-ancestors 'none'; form-action 'self'"
-    ),
-    "X-Content-Type-Options": "nosniff",
-    "Referrer-Policy": "no-referrer",
-    "Cache-Control": "no-cache",
-}
-SCENE_HEADERS = {
-    "X-Frame-Options": "SAMEORIGIN",  # only the console's own page may embed the scene
-    "X-Content-Type-Options": "nosniff",
-    "Referrer-Policy": "no-referrer",
-    "Cache-Control": "no-cache",
-}
+# The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
+NO_CACHE = {"Cache-Control": "no-cache"}
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
 
 
@@ -81,7 +68,7 @@ def _is_loopback(host: str | None) -> bool:
 
 @router.get("/", include_in_schema=False)
 def console_page() -> FileResponse:
-    return FileResponse(STATIC_DIR / "index.html", headers=PAGE_HEADERS)
+    return FileResponse(STATIC_DIR / "index.html", headers=NO_CACHE)
 
 
 @router.get("/static/{name}", include_in_schema=False)
@@ -90,7 +77,7 @@ def static_file(name: str) -> FileResponse:
     if not STATIC_NAME.fullmatch(name) or not path.is_file():
         raise NotFoundError(f"no file '{name}' in the console's static folder")
     media = MEDIA_TYPES[name.rsplit(".", 1)[1]]
-    return FileResponse(path, media_type=media, headers=PAGE_HEADERS)
+    return FileResponse(path, media_type=media, headers=NO_CACHE)
 
 
 @router.post("/login", response_model=SessionOut, summary="Token -> http-only session cookie")
@@ -140,7 +127,7 @@ def _scene(services: Services) -> Any:
 def scene_page(request: Request, services: ServicesDep, _: Operator) -> Response:
     scene = _scene(services)
     gzipped = "gzip" in request.headers.get("accept-encoding", "")
-    headers = dict(SCENE_HEADERS)
+    headers = dict(NO_CACHE)
     if gzipped:
         headers["Content-Encoding"] = "gzip"
     headers["Vary"] = "Accept-Encoding"

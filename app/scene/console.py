@@ -17,6 +17,7 @@ import gzip
 import json
 import logging
 import threading
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,7 @@ log = logging.getLogger("cdpr.scene")
 LOOPBACK = "127.0.0.1"
 WORKSPACE_RESOLUTION_MM = 20.0
 RUN_LIST_LIMIT = 30
+TOLD_KEPT = 50
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -121,6 +123,7 @@ class Scene:
         self._client_page: dict[str, bytes] = {}
         self._lists_shown: tuple[list[str], list[str]] = ([], [])
         self._watch: RunWatch | None = None
+        self._told_all: deque[dict[str, str]] = deque(maxlen=TOLD_KEPT)
 
     # -- lifecycle ---------------------------------------------------------------------------
 
@@ -232,6 +235,7 @@ class Scene:
             "live": self._feed.last.__dict__,
             "home_camera": None if self._view is None else self._view.home_camera(),
             "clients": [_camera_of(c) for c in clients],
+            "told_everyone": list(self._told_all),  # the last notifications sent to all
         }
 
     # -- telling operators -------------------------------------------------------------------
@@ -243,6 +247,8 @@ class Scene:
 
     def tell_all(self, title: str, body: str, color: str = "blue") -> None:
         log.info("scene (all): %s: %s", title, body)
+        with self._lock:
+            self._told_all.append({"title": title, "body": body, "color": color})
         if self._server is None:
             return
         for client in list(self._server.get_clients().values()):

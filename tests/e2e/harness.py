@@ -228,10 +228,13 @@ class SceneClient:
         )
 
     def dismiss_notices(self) -> None:
-        """Close the scene's notifications: they stack over the wall's left side."""
+        """Close the scene's notifications (they stack over the wall's left side) and wait
+        until they are gone: a closing one still takes the clicks under it."""
         self.frame.locator(".mantine-Notification-closeButton").evaluate_all(
             "buttons => buttons.forEach((b) => b.click())"
         )
+        notices = self.frame.locator(".mantine-Notification-root")
+        wait_for("the notifications to close", lambda: notices.count() == 0)
 
     def click_wall(self, x_mm: float, y_mm: float) -> None:
         self.dismiss_notices()

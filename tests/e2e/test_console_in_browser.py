@@ -58,7 +58,7 @@ def test_clicks_add_waypoints_drags_move_them_refusals_say_why(
 
 def test_plan_dispatch_and_watch_the_run_complete(console: Console, operator: SceneClient) -> None:
     client = operator
-    for x_mm, y_mm in ((1200.0, 900.0), (800.0, 1000.0)):
+    for x_mm, y_mm in ((1200.0, 900.0), (1500.0, 1000.0)):
         n = len(waypoints(console))
         client.click_wall(x_mm, y_mm)
         wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n)
@@ -100,7 +100,7 @@ def test_a_drive_fault_is_told_in_words_in_the_scene(
     console: Console, operator: SceneClient
 ) -> None:
     client = operator
-    for x_mm, y_mm in ((900.0, 800.0), (1300.0, 900.0)):
+    for x_mm, y_mm in ((1100.0, 800.0), (1400.0, 900.0)):
         n = len(waypoints(console))
         client.click_wall(x_mm, y_mm)
         wait_for("the waypoint", lambda n=n: len(waypoints(console)) > n)
@@ -111,9 +111,17 @@ def test_a_drive_fault_is_told_in_words_in_the_scene(
     console.api("POST", "/api/v1/drive/sim/faults", {"kind": "following_error"})  # L3 jams
     client.tab("Run")
     client.button("Dispatch previewed plan").click()
-    client.frame.get_by_text("Drive fault").first.wait_for()
-    client.frame.get_by_text("following").first.wait_for()
-    client.frame.get_by_text("Run faulted").first.wait_for()
+
+    # Notifications close by themselves: what was told is checked on the server side,
+    # what stays on screen (the fault in the Run tab) in the page.
+    def told(title: str) -> list[dict[str, str]]:
+        notes = console.scene_state()["told_everyone"]
+        return [n for n in notes if n["title"] == title]
+
+    (fault,) = wait_for("the fault to be told", lambda: told("Drive fault"))[-1:]
+    assert "L3 following error" in fault["body"]  # the words of the drive's fault
+    assert wait_for("the run's end to be told", lambda: told("Run faulted"))
+    client.frame.get_by_text("Fault:").first.wait_for()
     client.button("Fault reset").click()
     wait_for("the fault reset", lambda: not console.api("GET", "/api/v1/drive")["fault"])
     client.tab("Plan")

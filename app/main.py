@@ -6,6 +6,7 @@ starts the console with settings from the environment (``CDPR_*``).
 
 from __future__ import annotations
 
+import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -80,10 +81,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             services.scene = Scene(services)
             services.scene.start()
+        # What start-up made (modules, routes, models, the robot) lives as long as the process:
+        # out of the collector's sight, a full collection no longer walks it. Collections stop
+        # every thread, the realtime loop too: 70 ms under load before (docs/load.md).
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:
             stop_services(services)
+            gc.unfreeze()  # an app started again in this process (tests) freezes afresh
 
     app = FastAPI(
         title="Cable-robot inspection console",

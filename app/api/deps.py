@@ -13,7 +13,10 @@ from app.settings import Role
 _bearer = HTTPBearer(auto_error=False, description="A token from CDPR_API_TOKENS or data/api_token")
 
 
-def get_services(request: Request) -> Services:
+# The dependencies are async on purpose: they only read memory, and a plain ``def`` would
+# cost each request a round trip through the worker threads per dependency (measured in
+# docs/load.md: a third of a cheap GET's CPU, and GIL contention with the realtime loop).
+async def get_services(request: Request) -> Services:
     services: Services = request.app.state.services
     return services
 
@@ -28,11 +31,13 @@ def _token(request: Request, credentials: HTTPAuthorizationCredentials | None) -
     return request.cookies.get("cdpr_token")  # the operator page's login cookie
 
 
-def require_viewer(request: Request, services: ServicesDep, credentials: Credentials) -> Role:
+async def require_viewer(request: Request, services: ServicesDep, credentials: Credentials) -> Role:
     return services.tokens.require(_token(request, credentials), "viewer")
 
 
-def require_operator(request: Request, services: ServicesDep, credentials: Credentials) -> Role:
+async def require_operator(
+    request: Request, services: ServicesDep, credentials: Credentials
+) -> Role:
     return services.tokens.require(_token(request, credentials), "operator")
 
 

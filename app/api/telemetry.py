@@ -17,6 +17,36 @@ router = APIRouter(tags=["telemetry"])
 FRAME_PERIOD_S = 1 / 25  # 25 Hz: above the 20 Hz the scene and MES clients need
 
 
+class _Frames:
+    """One snapshot per half frame period, serialised once, for every subscriber.
+
+    ``Dispatcher.snapshot`` takes the dispatcher's and the drive's locks, which the realtime
+    loop holds while it ticks, and it runs on the event loop: taken once for all subscribers
+    instead of once per subscriber and frame, it blocks the loop a tenth as often and costs a
+    tenth of the CPU. A frame is at most half a period (20 ms) older than its ``sent_at_s``.
+    """
+
+    def __init__(self) -> None:
+        self._taken_at_s = -1.0
+        self._body = ""
+
+    def text(self, services: Services) -> str:
+        now = time.monotonic()
+        if now - self._taken_at_s >= FRAME_PERIOD_S / 2:
+            body = json.dumps(services.dispatcher.snapshot())
+            self._body = body[:-1]  # the snapshot is a JSON object: without its closing brace
+            self._taken_at_s = now
+        return f'{self._body}, "sent_at_s": {time.time()!r}}}'
+
+
+def _frames(websocket: WebSocket) -> _Frames:
+    state = websocket.app.state
+    if getattr(state, "telemetry_frames", None) is None:
+        state.telemetry_frames = _Frames()
+    frames: _Frames = state.telemetry_frames
+    return frames
+
+
 def _token(websocket: WebSocket) -> str | None:
     header = websocket.headers.get("authorization", "")
     if header.lower().startswith("bearer "):
@@ -35,12 +65,11 @@ async def telemetry(websocket: WebSocket) -> None:
         await websocket.close(code=1008, reason=exc.detail[:120])
         return
     await websocket.accept()
+    frames = _frames(websocket)
     next_at = time.monotonic()
     try:
         while True:
-            frame = services.dispatcher.snapshot()
-            frame["sent_at_s"] = time.time()
-            await websocket.send_text(json.dumps(frame))
+            await websocket.send_text(frames.text(services))
             next_at += FRAME_PERIOD_S
             await asyncio.sleep(max(0.0, next_at - time.monotonic()))
     except (WebSocketDisconnect, RuntimeError, ConnectionError):

@@ -60,6 +60,10 @@ class MissionStore:
         self.folder = folder
         folder.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
+        # Parsed files by name with the (mtime, ctime, size, inode) they were read at, so that
+        # a listing re-reads and re-validates only the files that changed (a save renames a
+        # new file in: a new inode). Entries are shared: read-only (Mission is frozen).
+        self._parsed: dict[str, tuple[tuple[int, int, int, int], MissionEntry]] = {}
         self.swept = self._sweep_temporaries()
 
     def _sweep_temporaries(self) -> list[str]:
@@ -78,13 +82,20 @@ class MissionStore:
         return self.folder / f"{validate_mission_name(name)}.json"
 
     def _entry(self, path: Path) -> MissionEntry:
+        stat = path.stat()  # before the read: a change in between is re-read next time
+        seen = (stat.st_mtime_ns, stat.st_ctime_ns, stat.st_size, stat.st_ino)
+        cached = self._parsed.get(path.name)
+        if cached is not None and cached[0] == seen:
+            return cached[1]
         raw = path.read_bytes()
-        modified = datetime.fromtimestamp(path.stat().st_mtime, UTC).isoformat()
+        modified = datetime.fromtimestamp(stat.st_mtime, UTC).isoformat()
         try:
             mission, error = Mission.load(path), None
         except MissionFileError as exc:
             mission, error = None, str(exc)
-        return MissionEntry(path.stem, version_of(raw), modified, mission, error)
+        entry = MissionEntry(path.stem, version_of(raw), modified, mission, error)
+        self._parsed[path.name] = (seen, entry)
+        return entry
 
     def list(self) -> list[MissionEntry]:
         """Every mission file, valid or not (an invalid one says why), sorted by name."""
@@ -128,6 +139,7 @@ class MissionStore:
         with self._lock:
             self._check_version(path, name, if_match)
             path.unlink()
+            self._parsed.pop(path.name, None)
 
     def _check_version(self, path: Path, name: str, if_match: str | None) -> None:
         if not path.exists():

@@ -1,0 +1,910 @@
+"""Load test of the console while a mission runs in real time (issue 6, "Load").
+
+Run: ``.venv/bin/python bench/load.py [--duration 60] [--json results.json]``.
+
+It starts the real console as a subprocess on a free loopback port (uvicorn, realtime clock,
+no scene, a temporary data and missions folder with copies of ``missions/robot.json`` and
+``paper_example.json``), enables and homes the drive and dispatches the paper's mission
+(38.7 s; dispatched again whenever a run ends). While it runs, for ``--duration`` seconds:
+
+- ``--clients`` REST clients (50) each send ``--rate-hz`` requests per second (5, jittered
+  0.5..1.5 x the period, never bursting to catch up), a mix of reads (GET runs, one run, drive,
+  missions, one plan), plans (POST /plans of a stored mission) and mission saves (GET a
+  mission, then PUT it back changed with its version in If-Match; or POST a new one);
+- ``--subscribers`` telemetry WebSockets (10) read every frame.
+
+It reports requests per second and p50/p99 latency per route, errors by status (any non-2xx
+but the expected 409 and 412), frames per second and the largest gap per subscriber, the
+dispatcher's cadence figures (cycles run on a dry setpoint buffer, the worst lateness of a
+loop tick behind the wall clock) and the drive time against the wall time, and the CPU used
+by the server, by this load generator and by the rest of the machine (they share the cores).
+
+The REST clients speak HTTP/1.1 over one keep-alive connection each, through a minimal
+client here (``--http raw``, the default): httpx2 (``--http httpx2``) costs about 15 times
+the CPU per request, and this process shares the two cores with the server. Figures and
+what they led to are in docs/load.md.
+
+Loopback only; every loop is bounded by the duration; the server is killed in ``finally``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import os
+import random
+import resource
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlencode
+
+try:  # the pinned dev dependency; plain httpx has the same API
+    import httpx2 as httpx
+except ImportError:  # pragma: no cover
+    import httpx  # type: ignore[no-redef]
+from websockets.asyncio.client import connect
+
+ROOT = Path(__file__).resolve().parent.parent
+HOST = "127.0.0.1"
+API = "/api/v1"
+EXPECTED = {409, 412}  # a duplicate mission name, a version someone else changed first
+ACTIVE = {"queued", "running", "paused"}
+POOL = 6  # stored missions the clients plan and save: 2 variants each + the paper's = 13
+NEW_NAMES = 40  # names POST /missions picks from: 201 the first time, 409 after
+# Mix of the REST clients' requests (weights): 85 % reads, 5 % plans, 10 % saves.
+MIX = {
+    "GET /runs": 15,
+    "GET /runs/{id}": 20,
+    "GET /drive": 20,
+    "GET /missions": 10,
+    "GET /plans/{id}": 20,
+    "POST /plans": 5,
+    "save (GET + PUT /missions/{name})": 8,
+    "POST /missions": 2,
+}
+READS = (
+    "GET /runs",
+    "GET /runs/{id}",
+    "GET /drive",
+    "GET /missions",
+    "GET /plans/{id}",
+    "GET /missions/{name}",
+)
+TARGET_READ_P99_S = 0.100
+TARGET_FRAME_HZ = 20.0
+TARGET_GAP_S = 0.250
+
+
+# --- the console subprocess -----------------------------------------------------------------
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((HOST, 0))
+        return int(sock.getsockname()[1])
+
+
+def start_console(workdir: Path, token: str, port: int) -> tuple[subprocess.Popen[bytes], Path]:
+    data, missions = workdir / "data", workdir / "missions"
+    data.mkdir()
+    missions.mkdir()
+    for name in ("robot.json", "paper_example.json"):
+        shutil.copy(ROOT / "missions" / name, missions / name)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
+    env.update(
+        CDPR_DATA_DIR=str(data),
+        CDPR_MISSIONS_DIR=str(missions),
+        CDPR_API_TOKENS=json.dumps({token: "operator"}),
+        CDPR_ENABLE_SCENE="false",
+        CDPR_CLOCK="realtime",
+    )
+    log_path = workdir / "console.log"
+    python = ROOT / ".venv" / "bin" / "python"
+    cmd = [
+        str(python if python.exists() else sys.executable),
+        "-m",
+        "uvicorn",
+        "app.main:create_app",
+        "--factory",
+        "--host",
+        HOST,
+        "--port",
+        str(port),
+    ]
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    return proc, log_path
+
+
+def stop_console(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)  # the lifespan stops the run and the dispatcher
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+# --- CPU and load figures ---------------------------------------------------------------------
+
+
+def proc_cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def self_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def machine_cpu_s() -> tuple[float, float]:
+    """(busy, total) CPU seconds of all cores since boot."""
+    values = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    idle = values[3] + values[4]  # idle + iowait
+    tick = os.sysconf("SC_CLK_TCK")
+    return (sum(values[:8]) - idle) / tick, sum(values[:8]) / tick
+
+
+def cpu_pressure_s() -> float:
+    """Seconds some task waited for a CPU since boot (Linux PSI), 0 where unsupported."""
+    try:
+        line = Path("/proc/pressure/cpu").read_text().split("\n", 1)[0]
+    except OSError:
+        return 0.0
+    return int(line.rsplit("total=", 1)[1]) / 1e6
+
+
+@dataclass
+class CpuMark:
+    wall_s: float
+    server_s: float
+    load_s: float
+    machine_busy_s: float
+    machine_total_s: float
+    pressure_s: float
+
+    @classmethod
+    def now(cls, server_pid: int) -> CpuMark:
+        busy, total = machine_cpu_s()
+        return cls(
+            time.monotonic(), proc_cpu_s(server_pid), self_cpu_s(), busy, total, cpu_pressure_s()
+        )
+
+
+def cpu_between(a: CpuMark, b: CpuMark) -> dict[str, float]:
+    wall = b.wall_s - a.wall_s
+    cores = (b.machine_total_s - a.machine_total_s) / wall
+    machine = (b.machine_busy_s - a.machine_busy_s) / wall
+    server, load = (b.server_s - a.server_s) / wall, (b.load_s - a.load_s) / wall
+    return {
+        "cores": round(cores, 2),
+        "server_cores": round(server, 3),
+        "load_generator_cores": round(load, 3),
+        "machine_busy_cores": round(machine, 3),
+        "other_processes_cores": round(max(0.0, machine - server - load), 3),
+        # share of the time some runnable task waited for a core (ours included)
+        "cpu_pressure_some": round((b.pressure_s - a.pressure_s) / wall, 3),
+    }
+
+
+# --- the load --------------------------------------------------------------------------------
+
+
+@dataclass
+class Stats:
+    latency_s: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    statuses: dict[str, Counter[str]] = field(default_factory=lambda: defaultdict(Counter))
+    offered: int = 0
+    behind_schedule_s: list[float] = field(default_factory=list)
+    timeline: list[tuple[float, float, str]] = field(default_factory=list)  # start, s, route
+
+
+@dataclass
+class Shared:
+    """What the clients know: run ids, plan ids, mission versions (for If-Match)."""
+
+    run_ids: list[str] = field(default_factory=list)
+    plan_ids: list[str] = field(default_factory=list)
+    paper_plan_id: str = ""
+    runs: list[dict[str, Any]] = field(default_factory=list)
+
+
+def pool_mission(i: int, variant: int) -> dict[str, Any]:
+    """A feasible two-defect mission; the variant changes the first dwell (1 s or 2 s)."""
+    return {
+        "schema_version": 1,
+        "name": f"load-{i}",
+        "waypoints": [
+            {"x_mm": 400 + 100 * i, "y_mm": 900, "dwell_s": 1.0 + variant, "label": "tube 12"},
+            {"x_mm": 1300, "y_mm": 1050 - 20 * i, "dwell_s": 2.0, "label": "tube 41"},
+        ],
+        "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+        "control_rate_hz": 1000,
+    }
+
+
+class Reply:
+    """What the clients read of a response (the same for both transports)."""
+
+    def __init__(self, status_code: int, headers: dict[str, str], body: bytes) -> None:
+        self.status_code = status_code
+        self.headers = headers  # lower-case names
+        self.body = body
+
+    def json(self) -> Any:
+        return json.loads(self.body)
+
+
+class RawHttp:
+    """One keep-alive HTTP/1.1 connection, as one MES client or browser tab keeps one.
+
+    About 15 times cheaper in CPU than httpx2 (0.06 against 0.9 ms a request on this machine),
+    which matters when the load generator shares two cores with the server. Bodies are read by
+    Content-Length or chunked; a connection the server closed is opened again before the next
+    request (never retried mid-request: a POST is sent at most once).
+    """
+
+    def __init__(self, host: str, port: int, headers: dict[str, str]) -> None:
+        self.host, self.port = host, port
+        fixed = "".join(f"{k}: {v}\r\n" for k, v in headers.items())
+        self._fixed = f"Host: {host}:{port}\r\n{fixed}"
+        self._reader: asyncio.StreamReader | None = None
+        self._writer: asyncio.StreamWriter | None = None
+
+    async def request(
+        self,
+        method: str,
+        url: str,
+        *,
+        json: Any = None,
+        params: dict[str, Any] | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> Reply:
+        body = b"" if json is None else _json_bytes(json)
+        path = API + url + ("?" + urlencode(params) if params else "")
+        head = f"{method} {path} HTTP/1.1\r\n{self._fixed}Content-Length: {len(body)}\r\n"
+        if json is not None:
+            head += "Content-Type: application/json\r\n"
+        for k, v in (headers or {}).items():
+            head += f"{k}: {v}\r\n"
+        async with asyncio.timeout(10.0):
+            if self._writer is None or self._reader is None or self._reader.at_eof():
+                await self.close()
+                self._reader, self._writer = await asyncio.open_connection(self.host, self.port)
+            reader, writer = self._reader, self._writer
+            try:
+                writer.write(head.encode("latin-1") + b"\r\n" + body)
+                return await self._response(reader, method)
+            except BaseException:
+                await self.close()  # a half-read response poisons the connection
+                raise
+
+    async def _response(self, reader: asyncio.StreamReader, method: str) -> Reply:
+        lines = (await reader.readuntil(b"\r\n\r\n")).decode("latin-1").split("\r\n")
+        status = int(lines[0].split(" ", 2)[1])
+        headers = {}
+        for line in lines[1:]:
+            if line:
+                name, _, value = line.partition(":")
+                headers[name.strip().lower()] = value.strip()
+        if "content-length" in headers:
+            body = await reader.readexactly(int(headers["content-length"]))
+        elif headers.get("transfer-encoding", "").lower() == "chunked":
+            parts = []
+            while size := int((await reader.readuntil(b"\r\n")).split(b";")[0], 16):
+                parts.append(await reader.readexactly(size))
+                await reader.readexactly(2)
+            await reader.readuntil(b"\r\n")  # no trailers here
+            body = b"".join(parts)
+        elif status in (204, 304) or method == "HEAD":
+            body = b""
+        else:
+            body = await reader.read()  # until the server closes
+        if headers.get("connection", "").lower() == "close":
+            await self.close()
+        return Reply(status, headers, body)
+
+    async def close(self) -> None:
+        writer, self._writer, self._reader = self._writer, None, None
+        if writer is not None:
+            writer.close()
+            with contextlib.suppress(OSError):
+                await writer.wait_closed()
+
+
+class HttpxHttp:
+    """The same calls on a shared httpx2 client (``--http httpx2``)."""
+
+    def __init__(self, client: httpx.AsyncClient) -> None:
+        self.client = client
+
+    async def request(self, method: str, url: str, **kw: Any) -> Reply:
+        r = await self.client.request(method, url, **kw)
+        return Reply(r.status_code, {k.lower(): v for k, v in r.headers.items()}, r.content)
+
+    async def close(self) -> None:
+        pass
+
+
+def _json_bytes(value: Any) -> bytes:
+    return json.dumps(value, separators=(",", ":")).encode()
+
+
+TRANSPORT_ERRORS = (
+    OSError,
+    asyncio.IncompleteReadError,
+    asyncio.LimitOverrunError,
+    TimeoutError,
+    ValueError,
+    httpx.HTTPError,
+)
+
+
+class Load:
+    def __init__(self, base: str, port: int, token: str, args: argparse.Namespace) -> None:
+        self.base = base
+        self.port = port
+        self.token = token
+        self.args = args
+        self.headers = {"Authorization": f"Bearer {token}"}
+        self.stats = Stats()
+        self.driver_stats = Stats()
+        self.shared = Shared()
+        self.deadline = 0.0
+        self.connections: list[RawHttp | HttpxHttp] = []
+        self.httpx: httpx.AsyncClient | None = None
+        if args.http == "httpx2":
+            limits = httpx.Limits(max_connections=args.clients + 8, max_keepalive_connections=None)
+            self.httpx = httpx.AsyncClient(
+                base_url=base + API, headers=self.headers, limits=limits, timeout=10.0
+            )
+
+    def connection(self) -> RawHttp | HttpxHttp:
+        conn: RawHttp | HttpxHttp
+        if self.httpx is not None:
+            conn = HttpxHttp(self.httpx)
+        else:
+            conn = RawHttp(HOST, self.port, self.headers)
+        self.connections.append(conn)
+        return conn
+
+    async def close(self) -> None:
+        for conn in self.connections:
+            await conn.close()
+        if self.httpx is not None:
+            await self.httpx.aclose()
+
+    async def call(
+        self,
+        stats: Stats,
+        conn: RawHttp | HttpxHttp,
+        route: str,
+        method: str,
+        url: str,
+        **kw: Any,
+    ) -> Reply | None:
+        start = time.perf_counter()
+        try:
+            response = await conn.request(method, url, **kw)
+        except TRANSPORT_ERRORS as exc:
+            stats.statuses[route][f"exception {type(exc).__name__}"] += 1
+            return None
+        took = time.perf_counter() - start
+        stats.latency_s[route].append(took)
+        stats.timeline.append((time.monotonic() - took, took, route))
+        stats.statuses[route][str(response.status_code)] += 1
+        return response
+
+    # --- setup and the run driver ---------------------------------------------------------
+
+    async def setup(self) -> None:
+        conn = self.connection()
+
+        async def ok(method: str, url: str, **kw: Any) -> Reply:
+            r = await conn.request(method, url, **kw)
+            if not 200 <= r.status_code < 300:
+                raise RuntimeError(f"setup: {method} {url}: {r.status_code} {r.body[:500]!r}")
+            return r
+
+        for path in ("/drive/enable", "/drive/home"):
+            await ok("POST", path)
+        for i in range(POOL):
+            await ok("POST", "/missions", json=pool_mission(i, 0))
+            for variant in (0, 1):  # check both variants plan (and warm the plan cache)
+                await ok("POST", "/plans", json={"mission": pool_mission(i, variant)})
+        self.driver_conn = self.connection()
+        if not await self.dispatch_paper(self.driver_stats):
+            raise RuntimeError(f"setup: the paper mission was not dispatched: {self.driver_stats}")
+        for _ in range(100):  # until the run has started (the drive is streaming)
+            r = await ok("GET", f"/runs/{self.shared.run_ids[-1]}")
+            if r.json()["state"] == "running":
+                return
+            await asyncio.sleep(0.05)
+        raise RuntimeError("the paper mission did not start")
+
+    async def dispatch_paper(self, stats: Stats) -> bool:
+        conn = self.driver_conn
+        r = await self.call(
+            stats,
+            conn,
+            "POST /plans (driver)",
+            "POST",
+            "/plans",
+            json={"mission_name": "paper_example"},
+        )
+        if r is None or r.status_code != 201:
+            return False
+        plan_id = r.json()["plan_id"]
+        self.shared.paper_plan_id = plan_id
+        if plan_id not in self.shared.plan_ids:
+            self.shared.plan_ids.append(plan_id)
+        r = await self.call(
+            stats,
+            conn,
+            "POST /runs (driver)",
+            "POST",
+            "/runs",
+            json={"plan_id": plan_id},
+            headers={"Idempotency-Key": uuid.uuid4().hex},
+        )
+        if r is None or r.status_code != 202:
+            return False
+        self.shared.run_ids.append(r.json()["run_id"])
+        return True
+
+    async def driver(self) -> None:
+        """Follow the active run; dispatch the paper's mission again when it ends."""
+        conn = self.driver_conn
+        while time.monotonic() < self.deadline:
+            run_id = self.shared.run_ids[-1]
+            r = await self.call(
+                self.driver_stats, conn, "GET /runs/{id} (driver)", "GET", f"/runs/{run_id}"
+            )
+            if r is not None and r.status_code == 200 and r.json()["state"] not in ACTIVE:
+                run = r.json()
+                self.shared.runs.append(
+                    {k: run[k] for k in ("run_id", "state", "started_at", "ended_at", "reason")}
+                )
+                while time.monotonic() < self.deadline and not await self.dispatch_paper(
+                    self.driver_stats
+                ):
+                    await asyncio.sleep(0.1)  # 409 while the drive still settles: try again
+            await asyncio.sleep(0.25)
+
+    # --- the REST clients -----------------------------------------------------------------
+
+    async def client(self, index: int) -> None:
+        rng = random.Random(1000 + index)
+        conn = self.connection()
+        routes, weights = list(MIX), list(MIX.values())
+        period = 1.0 / self.args.rate_hz if self.args.rate_hz > 0 else 0.0
+        next_at = time.monotonic() + rng.uniform(0, period)  # spread the first requests
+        while True:
+            now = time.monotonic()
+            if next_at > now:
+                await asyncio.sleep(next_at - now)
+            else:
+                self.stats.behind_schedule_s.append(now - next_at)
+            if time.monotonic() >= self.deadline:
+                return
+            next_at = max(next_at, time.monotonic()) + period * rng.uniform(0.5, 1.5)
+            self.stats.offered += 1
+            await self.one(conn, rng.choices(routes, weights)[0], rng)
+
+    async def one(self, conn: RawHttp | HttpxHttp, route: str, rng: random.Random) -> None:
+        s, shared = self.stats, self.shared
+        if route == "GET /runs":
+            await self.call(s, conn, route, "GET", "/runs", params={"limit": 20})
+        elif route == "GET /runs/{id}":
+            await self.call(s, conn, route, "GET", f"/runs/{rng.choice(shared.run_ids[-5:])}")
+        elif route == "GET /drive":
+            await self.call(s, conn, route, "GET", "/drive")
+        elif route == "GET /missions":
+            await self.call(s, conn, route, "GET", "/missions")
+        elif route == "GET /plans/{id}":
+            await self.call(s, conn, route, "GET", f"/plans/{rng.choice(shared.plan_ids)}")
+        elif route == "POST /plans":
+            name = rng.choice([f"load-{i}" for i in range(POOL)] + ["paper_example"])
+            r = await self.call(s, conn, route, "POST", "/plans", json={"mission_name": name})
+            if r is not None and r.status_code == 201:
+                plan_id = r.json()["plan_id"]
+                if plan_id not in shared.plan_ids:
+                    shared.plan_ids.append(plan_id)
+        elif route == "POST /missions":
+            body = pool_mission(rng.randrange(POOL), rng.randrange(2))
+            body["name"] = f"load-new-{rng.randrange(NEW_NAMES)}"
+            await self.call(s, conn, route, "POST", "/missions", json=body)
+        else:  # a save: read the mission and its version, write it back changed
+            i = rng.randrange(POOL)
+            r = await self.call(s, conn, "GET /missions/{name}", "GET", f"/missions/load-{i}")
+            if r is None or r.status_code != 200:
+                return
+            got = r.json()
+            variant = 0 if got["mission"]["waypoints"][0]["dwell_s"] > 1.5 else 1
+            await self.call(
+                s,
+                conn,
+                "PUT /missions/{name}",
+                "PUT",
+                f"/missions/load-{i}",
+                json=pool_mission(i, variant),
+                headers={"If-Match": r.headers["etag"]},
+            )
+
+    # --- the telemetry subscribers ----------------------------------------------------------
+
+    async def subscriber(self, index: int, out: dict[str, Any]) -> None:
+        url = f"ws://{self.base.split('://', 1)[1]}{API}/telemetry?token={self.token}"
+        arrivals: list[float] = []
+        frames: list[tuple[float, float, dict[str, Any]]] = []  # (sent_at_s, drive t_s, cadence)
+        try:
+            async with connect(url, max_queue=None, open_timeout=10) as ws:
+                out["connected"] = True
+                while time.monotonic() < self.deadline:
+                    try:
+                        text = await asyncio.wait_for(ws.recv(), self.deadline - time.monotonic())
+                    except TimeoutError:
+                        break
+                    arrivals.append(time.monotonic())
+                    frame = json.loads(text)
+                    frames.append((frame["sent_at_s"], frame["drive"]["t_s"], frame["cadence"]))
+        except Exception as exc:  # reported, never hidden
+            out["error"] = f"{type(exc).__name__}: {exc}"
+        out["arrivals"] = arrivals
+        out["frames"] = frames
+
+    async def loop_monitor(self, out: list[float]) -> None:
+        """How late this process's own event loop wakes up (is the load generator starved?)."""
+        while time.monotonic() < self.deadline:
+            start = time.monotonic()
+            await asyncio.sleep(0.01)
+            out.append(time.monotonic() - start - 0.01)
+
+
+# --- reporting ------------------------------------------------------------------------------
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    if not ordered:
+        return float("nan")
+    rank = max(0, min(len(ordered) - 1, round(q / 100 * len(ordered) + 0.5) - 1))
+    return ordered[rank]
+
+
+def route_table(stats: Stats, duration_s: float) -> list[dict[str, Any]]:
+    rows = []
+    for route in sorted(stats.statuses):
+        lat = stats.latency_s.get(route, [])
+        codes = stats.statuses[route]
+        errors = {
+            c: n for c, n in codes.items() if not c.startswith("2") and int_or(c) not in EXPECTED
+        }
+        rows.append(
+            {
+                "route": route,
+                "requests": sum(codes.values()),
+                "rps": round(sum(codes.values()) / duration_s, 2),
+                "p50_ms": round(percentile(lat, 50) * 1000, 1),
+                "p99_ms": round(percentile(lat, 99) * 1000, 1),
+                "max_ms": round(max(lat, default=float("nan")) * 1000, 1),
+                "expected_409_412": sum(n for c, n in codes.items() if int_or(c) in EXPECTED),
+                "errors": errors,
+            }
+        )
+    return rows
+
+
+def int_or(code: str) -> int:
+    return int(code) if code.isdigit() else -1
+
+
+def subscriber_figures(sub: dict[str, Any], t0: float, t1: float) -> dict[str, Any]:
+    arrivals = [t for t in sub.get("arrivals", []) if t0 <= t <= t1]
+    frames = sub.get("frames", [])
+    gaps = [b - a for a, b in zip(arrivals, arrivals[1:], strict=False)]
+    sent = [f[0] for f in frames]
+    sent_gaps = [b - a for a, b in zip(sent, sent[1:], strict=False)]
+    span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else float("nan")
+    return {
+        "frames": len(arrivals),
+        "frames_per_s": round((len(arrivals) - 1) / span, 2) if len(arrivals) > 1 else 0.0,
+        "largest_gap_ms": round(max(gaps, default=float("nan")) * 1000, 1),
+        "p99_gap_ms": round(percentile(gaps, 99) * 1000, 1),
+        "largest_send_gap_ms": round(max(sent_gaps, default=float("nan")) * 1000, 1),
+        "error": sub.get("error"),
+    }
+
+
+def drive_clock(frames: list[tuple[float, float, dict[str, Any]]]) -> dict[str, float]:
+    """Drive time against wall time over the frames: does the drive keep up with the clock?"""
+    if len(frames) < 2:
+        return {}
+    (w0, d0, _), (w1, d1, _) = frames[0], frames[-1]
+    lag = [(w - w0) - (d - d0) for w, d, _ in frames]
+    return {
+        "wall_s": round(w1 - w0, 3),
+        "drive_s": round(d1 - d0, 3),
+        "drive_behind_wall_end_ms": round(lag[-1] * 1000, 1),
+        "drive_behind_wall_max_ms": round(max(lag) * 1000, 1),
+    }
+
+
+def print_report(result: dict[str, Any]) -> None:
+    print(
+        f"\nload: {result['clients']} REST clients at {result['rate_hz']} Hz each, "
+        f"{result['subscribers']} telemetry subscribers, {result['duration_s']} s "
+        f"({result['http']} HTTP client)"
+    )
+    print(
+        f"machine: {result['machine']['cores']} cores, load average before "
+        f"{result['loadavg']['before']}, during {result['loadavg']['during_max']} (max), "
+        f"after {result['loadavg']['after']}"
+    )
+    cpu = result["cpu"]
+    print(
+        f"cpu (cores busy): server {cpu['server_cores']}, load generator "
+        f"{cpu['load_generator_cores']}, other processes {cpu['other_processes_cores']}, "
+        f"machine {cpu['machine_busy_cores']} of {cpu['cores']}; CPU pressure (some) "
+        f"{cpu['cpu_pressure_some']:.0%}"
+    )
+    print(
+        f"load generator event loop: p99 wake-up delay {result['load_loop_p99_ms']} ms, "
+        f"max {result['load_loop_max_ms']} ms; offered {result['offered_rps']} req/s"
+    )
+    print(
+        f"\n{'route':38} {'req':>6} {'rps':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} "
+        f"{'409/412':>7}  errors"
+    )
+    for row in result["routes"] + result["driver_routes"]:
+        print(
+            f"{row['route']:38} {row['requests']:6d} {row['rps']:7.1f} {row['p50_ms']:7.1f} "
+            f"{row['p99_ms']:7.1f} {row['max_ms']:7.1f} {row['expected_409_412']:7d}  "
+            f"{row['errors'] or '-'}"
+        )
+    total = result["total"]
+    print(
+        f"{'all client requests':38} {total['requests']:6d} {total['rps']:7.1f} "
+        f"{total['p50_ms']:7.1f} {total['p99_ms']:7.1f} {total['max_ms']:7.1f}"
+    )
+    print("\ntelemetry subscribers:")
+    for i, sub in enumerate(result["subscribers_figures"]):
+        print(
+            f"  #{i}: {sub['frames_per_s']:.2f} frames/s, largest gap {sub['largest_gap_ms']} "
+            f"ms (p99 {sub['p99_gap_ms']} ms; between sent_at_s {sub['largest_send_gap_ms']} "
+            f"ms){' ' + sub['error'] if sub['error'] else ''}"
+        )
+    print(f"\ncadence (dispatcher, since start): {result['cadence']}")
+    print(f"drive clock: {result['drive_clock']}")
+    print(f"runs during the test: {result['runs']}")
+    print("\ntargets:")
+    for name, ok in result["targets"].items():
+        print(f"  {'met   ' if ok else 'MISSED'} {name}")
+
+
+async def run_load(
+    args: argparse.Namespace, port: int, token: str, pid: int, on_start: Any = None
+) -> dict[str, Any]:
+    base = f"http://{HOST}:{port}"
+    load = Load(base, port, token, args)
+    try:
+        await load.setup()
+        subs: list[dict[str, Any]] = [{} for _ in range(args.subscribers)]
+        loop_lag: list[float] = []
+        # 2 s for the sockets to open, the warm-up, then the measured duration
+        load.deadline = time.monotonic() + 2.0 + args.warmup + args.duration
+        sub_tasks = [asyncio.create_task(load.subscriber(i, subs[i])) for i in range(len(subs))]
+        await asyncio.sleep(2.0)
+        loadavg_before = [round(v, 2) for v in os.getloadavg()]
+        tasks = [asyncio.create_task(load.client(i)) for i in range(args.clients)]
+        tasks += [
+            asyncio.create_task(load.driver()),
+            asyncio.create_task(load.loop_monitor(loop_lag)),
+        ]
+        if args.warmup > 0:  # the same load, not counted
+            await asyncio.sleep(args.warmup)
+            load.stats, load.driver_stats = Stats(), Stats()
+            loop_lag.clear()
+        t0, mark0 = time.monotonic(), CpuMark.now(pid)
+        if on_start is not None:
+            on_start()
+        during: list[list[float]] = []
+        while time.monotonic() < load.deadline:
+            await asyncio.sleep(min(5.0, max(0.0, load.deadline - time.monotonic())))
+            during.append([round(v, 2) for v in os.getloadavg()])
+        t1, mark1 = time.monotonic(), CpuMark.now(pid)
+        await asyncio.wait_for(asyncio.gather(*tasks, *sub_tasks), 30)
+        loadavg_after = [round(v, 2) for v in os.getloadavg()]
+    finally:
+        await load.close()
+    duration = t1 - t0
+    all_lat = [v for r, lats in load.stats.latency_s.items() for v in lats]
+    read_lat = {r: load.stats.latency_s.get(r, []) for r in READS}
+    errors: Counter[str] = Counter()
+    for stats in (load.stats, load.driver_stats):
+        for codes in stats.statuses.values():
+            for code, n in codes.items():
+                if not code.startswith("2") and int_or(code) not in EXPECTED:
+                    errors[code] += n
+    sub_figures = [subscriber_figures(s, t0, t1) for s in subs]
+    last_cadences = [s["frames"][-1][2] for s in subs if s.get("frames")]
+    first_cadences: list[dict[str, Any]] = [  # the first frame of the load's window
+        next((f[2] for a, f in zip(s["arrivals"], s["frames"], strict=True) if a >= t0), {})
+        for s in subs
+        if s.get("frames")
+    ]
+    cadence = max(last_cadences, key=lambda c: c["run_ticks"]) if last_cadences else {}
+    clock = drive_clock(max((s.get("frames", []) for s in subs), key=len))
+    lookahead = cadence.get("lookahead_s", 0.1)
+    result: dict[str, Any] = {
+        "command": " ".join(sys.argv),
+        "http": args.http,
+        "clients": args.clients,
+        "rate_hz": args.rate_hz,
+        "subscribers": args.subscribers,
+        "duration_s": round(duration, 2),
+        "warmup_s": args.warmup,
+        "machine": {"cores": os.cpu_count(), "python": sys.version.split()[0]},
+        "loadavg": {
+            "before": loadavg_before,
+            "during_max": max(during, key=lambda v: v[0]) if during else None,
+            "during": during,
+            "after": loadavg_after,
+        },
+        "cpu": cpu_between(mark0, mark1),
+        "offered_rps": round(load.stats.offered / duration, 1),
+        "behind_schedule_p99_ms": round(percentile(load.stats.behind_schedule_s, 99) * 1000, 1)
+        if load.stats.behind_schedule_s
+        else 0.0,
+        "load_loop_p99_ms": round(percentile(loop_lag, 99) * 1000, 1),
+        "load_loop_max_ms": round(max(loop_lag, default=0.0) * 1000, 1),
+        "routes": route_table(load.stats, duration),
+        "driver_routes": route_table(load.driver_stats, duration),
+        "total": {
+            "requests": len(all_lat),
+            "rps": round(len(all_lat) / duration, 1),
+            "p50_ms": round(percentile(all_lat, 50) * 1000, 1),
+            "p99_ms": round(percentile(all_lat, 99) * 1000, 1),
+            "max_ms": round(max(all_lat, default=0.0) * 1000, 1),
+        },
+        "errors": dict(errors),
+        "subscribers_figures": sub_figures,
+        "cadence_at_load_start": max(first_cadences, key=lambda c: c["run_ticks"], default={}),
+        "cadence": cadence,
+        "drive_clock": clock,
+        "runs": load.shared.runs + [{"run_id": load.shared.run_ids[-1], "state": "active at end"}],
+    }
+    if args.timeline is not None:  # every request: monotonic start, latency, route
+        args.timeline.write_text(json.dumps(load.stats.timeline + load.driver_stats.timeline))
+    worst_read_p99 = max((percentile(v, 99) for v in read_lat.values() if v), default=0.0)
+    result["targets"] = {
+        "no errors": not errors,
+        f"p99 under {TARGET_READ_P99_S * 1000:g} ms for every read route "
+        f"(worst {worst_read_p99 * 1000:.1f} ms)": worst_read_p99 < TARGET_READ_P99_S,
+        f"telemetry at {TARGET_FRAME_HZ:g} Hz or more on every subscriber": all(
+            s["frames_per_s"] >= TARGET_FRAME_HZ and not s["error"] for s in sub_figures
+        ),
+        f"no telemetry gap over {TARGET_GAP_S * 1000:g} ms": all(
+            s["largest_gap_ms"] <= TARGET_GAP_S * 1000 for s in sub_figures
+        ),
+        "no setpoint cycle missed (no cycle on a dry buffer, no tick later than the "
+        f"{lookahead * 1000:g} ms lookahead)": bool(cadence)
+        and cadence["buffer_underrun_cycles"] == 0
+        and cadence["max_tick_lag_s"] < lookahead,
+    }
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of load (1..600)")
+    parser.add_argument(
+        "--warmup", type=float, default=0.0, help="seconds of the same load before, not counted"
+    )
+    parser.add_argument("--clients", type=int, default=50, help="REST clients (1..200)")
+    parser.add_argument(
+        "--rate-hz", type=float, default=5.0, help="requests per second per client; 0: back to back"
+    )
+    parser.add_argument("--subscribers", type=int, default=10, help="telemetry WebSockets (0..50)")
+    parser.add_argument(
+        "--http",
+        choices=("raw", "httpx2"),
+        default="raw",
+        help="REST transport: a minimal keep-alive client (cheap) or httpx2",
+    )
+    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary folder (logs)")
+    parser.add_argument("--timeline", type=Path, help="write every request's start and latency")
+    parser.add_argument(
+        "--py-spy", type=Path, dest="py_spy", help="profile the server into this file (folded)"
+    )
+    parser.add_argument(
+        "--py-spy-gil", action="store_true", help="profile only the thread holding the GIL"
+    )
+    args = parser.parse_args()
+    if not (
+        0 <= args.warmup <= 120
+        and 1 <= args.duration <= 600
+        and 1 <= args.clients <= 200
+        and 0 <= args.subscribers <= 50
+        and 0 <= args.rate_hz <= 100
+    ):
+        parser.error("duration 1..600 s, clients 1..200, subscribers 0..50, rate 0..100 Hz")
+    token = secrets.token_urlsafe(24)
+    workdir = Path(tempfile.mkdtemp(prefix="cdpr-load-"))
+    port = free_port()
+    proc, log_path = start_console(workdir, token, port)
+    profiler: subprocess.Popen[bytes] | None = None
+    try:
+        deadline = time.monotonic() + 60
+        while True:  # wait for the console to listen
+            if proc.poll() is not None:
+                raise RuntimeError(f"the console exited: {log_path.read_text()[-2000:]}")
+            with contextlib.suppress(OSError), socket.create_connection((HOST, port), 0.2):
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError("the console did not start listening in 60 s")
+            time.sleep(0.1)
+
+        def start_profiler() -> None:
+            nonlocal profiler
+            if args.py_spy is not None:
+                spy = ROOT / ".venv" / "bin" / "py-spy"
+                profiler = subprocess.Popen(
+                    [
+                        str(spy),
+                        "record",
+                        "--pid",
+                        str(proc.pid),
+                        "--duration",
+                        str(round(args.duration)),
+                        "--rate",
+                        "200",
+                        "--nonblocking",
+                        "--threads",
+                        *(["--gil"] if args.py_spy_gil else []),
+                        "--format",
+                        "raw",
+                        "--output",
+                        str(args.py_spy),
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+
+        result = asyncio.run(run_load(args, port, token, proc.pid, start_profiler))
+        if profiler is not None:
+            profiler.wait(30)
+        with open(log_path, "rb") as log:
+            result["server_log_lines"] = sum(1 for _ in log)
+        print_report(result)
+        if args.json:
+            args.json.write_text(json.dumps(result, indent=1) + "\n")
+    finally:
+        if profiler is not None and profiler.poll() is None:
+            profiler.kill()
+            profiler.wait(5)
+        stop_console(proc)
+        if args.keep:
+            print(f"kept {workdir}")
+        else:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

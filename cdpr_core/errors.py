@@ -57,6 +57,9 @@ class MissionFileError(InputError):
         super().__init__(problems)
         self.args = (f"{path}: {self.args[0]}",)
 
+    def __reduce__(self) -> tuple[Any, ...]:  # rebuilt from its fields, not from its message
+        return (type(self), (self.path, self.problems))
+
 
 class KinematicsError(CdprError, ValueError):
     """Cable lengths that no pose inside the frame can have.
@@ -118,3 +121,6 @@ class PlanningError(CdprError):
 
     def __str__(self) -> str:
         return str(self.args[0])
+
+    def __reduce__(self) -> tuple[Any, ...]:  # it crosses from the planning worker process
+        return (type(self), (self.violations, self.plan))

@@ -20,7 +20,7 @@ from app.auth import TokenRegistry, load_or_create_tokens
 from app.drive import SimulatedDrive
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
-from app.plans import PlanService
+from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
 from app.services import Services
 from app.settings import Settings
@@ -50,7 +50,9 @@ def build_services(settings: Settings) -> Services:
         robot=robot,
         tokens=tokens,
         missions=MissionStore(settings.missions_dir),
-        plans=PlanService(robot, settings.plan_cache_size),
+        plans=PlanService(
+            robot, settings.plan_cache_size, PlanWorkers(robot, settings.plan_workers)
+        ),
         runs=runs,
         drive=drive,
         dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock),
@@ -63,6 +65,7 @@ def stop_services(services: Services) -> None:
     if services.scene is not None:
         services.scene.stop()
     services.dispatcher.stop()  # an active run decelerates and is marked interrupted
+    services.plans.close()
     services.runs.close()
     services.idempotency.close()
 

@@ -36,6 +36,13 @@ class Settings(BaseSettings):
     )
     max_body_bytes: int = Field(2_000_000, gt=0, description="Largest request body accepted")
     plan_cache_size: int = Field(16, ge=1, le=1000, description="Plans kept for GET and dispatch")
+    plan_workers: int = Field(
+        1,
+        ge=0,
+        le=8,
+        description="Processes that plan missions, off the request and realtime threads; "
+        "0 plans in the request's own thread",
+    )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
 
     @property

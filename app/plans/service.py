@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from app.errors import AppError, NotFoundError
-from cdpr_core import Mission, Plan, RobotConfig, plan_mission
+from app.plans.workers import PlanWorkers
+from cdpr_core import Mission, Plan, RobotConfig, plan_id_for
 
 SAMPLE_COLUMNS = (
     "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
@@ -26,17 +27,27 @@ SAMPLE_COLUMNS = (
 class PlanService:
     """Plans missions on the installation's robot and remembers the last few plans."""
 
-    def __init__(self, robot: RobotConfig, cache_size: int = 16) -> None:
+    def __init__(
+        self, robot: RobotConfig, cache_size: int = 16, workers: PlanWorkers | None = None
+    ) -> None:
         self.robot = robot
+        self.workers = workers or PlanWorkers(robot, workers=0)
         self._cache: OrderedDict[str, Plan] = OrderedDict()
         self._size = cache_size
         self._lock = threading.Lock()
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
-        plan = plan_mission(mission, self.robot)
+        # Planning is deterministic: the same mission on the same robot is the same plan.
+        cached = self._touch(plan_id_for(mission, self.robot))
+        if cached is not None:
+            return cached
+        plan = self.workers.plan(mission)
         self.remember(plan)
         return plan
+
+    def close(self) -> None:
+        self.workers.close()
 
     def remember(self, plan: Plan) -> None:
         with self._lock:
@@ -45,11 +56,15 @@ class PlanService:
             while len(self._cache) > self._size:
                 self._cache.popitem(last=False)
 
-    def get(self, plan_id: str) -> Plan:
+    def _touch(self, plan_id: str) -> Plan | None:
         with self._lock:
             plan = self._cache.get(plan_id)
             if plan is not None:
                 self._cache.move_to_end(plan_id)
+        return plan
+
+    def get(self, plan_id: str) -> Plan:
+        plan = self._touch(plan_id)
         if plan is None:
             raise NotFoundError(
                 f"no plan with id '{plan_id}' is held (plans are kept for the last "

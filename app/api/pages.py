@@ -26,6 +26,7 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
 from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.schemas import Problem
 from app.auth import UnauthorizedError
 from app.errors import ForbiddenError, NotFoundError
 from app.services import Services
@@ -80,7 +81,12 @@ def static_file(name: str) -> FileResponse:
     return FileResponse(path, media_type=media, headers=NO_CACHE)
 
 
-@router.post("/login", response_model=SessionOut, summary="Token -> http-only session cookie")
+@router.post(
+    "/login",
+    response_model=SessionOut,
+    summary="Token -> http-only session cookie",
+    responses={401: {"model": Problem, "description": "The token is not valid"}},
+)
 def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONResponse:
     role = services.tokens.role_of(body.token)
     if role is None:
@@ -134,7 +140,11 @@ def scene_page(request: Request, services: ServicesDep, _: Operator) -> Response
     return Response(scene.client_html(gzipped), media_type="text/html", headers=headers)
 
 
-@router.get("/scene/state", summary="The scene's shared state: draft, preview, clients")
+@router.get(
+    "/scene/state",
+    summary="The scene's shared state: draft, preview, clients",
+    responses={404: {"model": Problem, "description": "The 3D scene is not running"}},
+)
 def scene_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
     state: dict[str, Any] = _scene(services).state()
     return state

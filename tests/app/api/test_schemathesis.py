@@ -23,9 +23,7 @@ import json
 import os
 from collections import Counter
 from collections.abc import Iterator
-from copy import deepcopy
 from pathlib import Path
-from typing import Any
 
 import pytest
 import schemathesis
@@ -53,10 +51,6 @@ RULE_TITLES = {
     "Rejected by the planner",
     "Invalid input",  # cdpr_core InputError: e.g. a plan over the sample budget
 }
-# Responses app/api/pages.py sends but does not declare yet (that module has another
-# owner): declared here so the rest is checked; test_pages_gaps_are_still_open fails
-# once pages.py declares them, to say this can go.
-PAGES_GAPS = {("/login", "post"): "401", ("/scene/state", "get"): "404"}
 
 
 def console_settings(folder: Path) -> Settings:
@@ -81,14 +75,6 @@ class CurrentApp:
         await self.app(scope, receive, send)
 
 
-def with_pages_gaps(document: dict[str, Any]) -> dict[str, Any]:
-    document = deepcopy(document)
-    for (path, method), status in PAGES_GAPS.items():
-        responses = document["paths"][path][method]["responses"]
-        responses[status] = deepcopy(responses.get("422") or responses["401"])
-    return document
-
-
 OPENAPI = create_app(console_settings(Path("unused"))).openapi()
 CONFIG = schemathesis.Config.from_dict(
     {
@@ -107,7 +93,7 @@ CONFIG = schemathesis.Config.from_dict(
     }
 )
 CURRENT = CurrentApp()
-schema = schemathesis.openapi.from_dict(with_pages_gaps(OPENAPI), config=CONFIG)
+schema = schemathesis.openapi.from_dict(OPENAPI, config=CONFIG)
 schema.app = CURRENT  # the ASGI transport, for the test's requests and the checks' probes
 STATUSES: dict[str, Counter[int]] = {}  # per operation: how often each status came back
 
@@ -160,11 +146,3 @@ def rule_refusals_only(
 def test_api_conforms_to_its_schema(case: schemathesis.Case, app: FastAPI) -> None:
     response = case.call_and_validate(additional_checks=[rule_refusals_only])
     STATUSES.setdefault(case.operation.label, Counter())[response.status_code] += 1
-
-
-def test_pages_gaps_are_still_open() -> None:
-    """pages.py's undeclared responses, declared by this module only while they are open."""
-    for (path, method), status in PAGES_GAPS.items():
-        assert status not in OPENAPI["paths"][path][method]["responses"], (
-            f"pages.py declares {status} on {method.upper()} {path} now: drop it from PAGES_GAPS"
-        )

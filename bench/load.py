@@ -62,7 +62,8 @@ HOST = "127.0.0.1"
 API = "/api/v1"
 EXPECTED = {409, 412}  # a duplicate mission name, a version someone else changed first
 ACTIVE = {"queued", "running", "paused"}
-POOL = 6  # stored missions the clients plan and save: 2 variants each + the paper's = 13
+POOL = 6  # stored missions the clients plan and save, each save a new version
+RECENT_PLANS = 8  # GET /plans/{id} picks among the newest: always in the 16-plan cache
 NEW_NAMES = 40  # names POST /missions picks from: 201 the first time, 409 after
 # Mix of the REST clients' requests (weights): 85 % reads, 5 % plans, 10 % saves.
 MIX = {
@@ -97,7 +98,9 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
-def start_console(workdir: Path, token: str, port: int) -> tuple[subprocess.Popen[bytes], Path]:
+def start_console(
+    workdir: Path, token: str, port: int, plan_workers: int | None
+) -> tuple[subprocess.Popen[bytes], Path]:
     data, missions = workdir / "data", workdir / "missions"
     data.mkdir()
     missions.mkdir()
@@ -111,6 +114,8 @@ def start_console(workdir: Path, token: str, port: int) -> tuple[subprocess.Pope
         CDPR_ENABLE_SCENE="false",
         CDPR_CLOCK="realtime",
     )
+    if plan_workers is not None:
+        env["CDPR_PLAN_WORKERS"] = str(plan_workers)
     log_path = workdir / "console.log"
     python = ROOT / ".venv" / "bin" / "python"
     cmd = [
@@ -147,6 +152,17 @@ def proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
 
 
+def children_cpu_s(pid: int) -> dict[int, float]:
+    """CPU seconds of each child process of ``pid`` (the console's plan worker, the
+    multiprocessing resource tracker): a child's time reaches its parent only when reaped."""
+    kids: dict[int, float] = {}
+    for listing in Path(f"/proc/{pid}/task").glob("*/children"):
+        for child in listing.read_text().split():
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                kids[int(child)] = proc_cpu_s(int(child))
+    return kids
+
+
 def self_cpu_s() -> float:
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime
@@ -177,12 +193,19 @@ class CpuMark:
     machine_busy_s: float
     machine_total_s: float
     pressure_s: float
+    children_s: dict[int, float]
 
     @classmethod
     def now(cls, server_pid: int) -> CpuMark:
         busy, total = machine_cpu_s()
         return cls(
-            time.monotonic(), proc_cpu_s(server_pid), self_cpu_s(), busy, total, cpu_pressure_s()
+            time.monotonic(),
+            proc_cpu_s(server_pid),
+            self_cpu_s(),
+            busy,
+            total,
+            cpu_pressure_s(),
+            children_cpu_s(server_pid),
         )
 
 
@@ -191,12 +214,14 @@ def cpu_between(a: CpuMark, b: CpuMark) -> dict[str, float]:
     cores = (b.machine_total_s - a.machine_total_s) / wall
     machine = (b.machine_busy_s - a.machine_busy_s) / wall
     server, load = (b.server_s - a.server_s) / wall, (b.load_s - a.load_s) / wall
+    kids = sum(t - a.children_s.get(pid, 0.0) for pid, t in b.children_s.items()) / wall
     return {
         "cores": round(cores, 2),
         "server_cores": round(server, 3),
+        "server_children_cores": round(kids, 3),
         "load_generator_cores": round(load, 3),
         "machine_busy_cores": round(machine, 3),
-        "other_processes_cores": round(max(0.0, machine - server - load), 3),
+        "other_processes_cores": round(max(0.0, machine - server - kids - load), 3),
         # share of the time some runnable task waited for a core (ours included)
         "cpu_pressure_some": round((b.pressure_s - a.pressure_s) / wall, 3),
     }
@@ -221,16 +246,30 @@ class Shared:
     run_ids: list[str] = field(default_factory=list)
     plan_ids: list[str] = field(default_factory=list)
     paper_plan_id: str = ""
+    versions: int = 0  # every save and every inline plan of the paper's mission takes the next
+    plans_fresh: int = 0  # POST /plans that gave a plan_id not seen before: planned anew
+    plans_repeated: int = 0  # ... and that gave one seen before (the console's plan cache)
+
+    def next_version(self) -> int:
+        self.versions += 1
+        return self.versions
+
     runs: list[dict[str, Any]] = field(default_factory=list)
 
 
 def pool_mission(i: int, variant: int) -> dict[str, Any]:
-    """A feasible two-defect mission; the variant changes the first dwell (1 s or 2 s)."""
+    """A feasible two-defect mission; the variant changes the first dwell (1 s + 1 ms steps),
+    so every version is a different plan."""
     return {
         "schema_version": 1,
         "name": f"load-{i}",
         "waypoints": [
-            {"x_mm": 400 + 100 * i, "y_mm": 900, "dwell_s": 1.0 + variant, "label": "tube 12"},
+            {
+                "x_mm": 400 + 100 * i,
+                "y_mm": 900,
+                "dwell_s": 1.0 + 0.001 * (variant % 1000),
+                "label": "tube 12",
+            },
             {"x_mm": 1300, "y_mm": 1050 - 20 * i, "dwell_s": 2.0, "label": "tube 41"},
         ],
         "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
@@ -365,6 +404,7 @@ class Load:
         self.stats = Stats()
         self.driver_stats = Stats()
         self.shared = Shared()
+        self.paper = json.loads((ROOT / "missions" / "paper_example.json").read_text())
         self.deadline = 0.0
         self.connections: list[RawHttp | HttpxHttp] = []
         self.httpx: httpx.AsyncClient | None = None
@@ -373,6 +413,13 @@ class Load:
             self.httpx = httpx.AsyncClient(
                 base_url=base + API, headers=self.headers, limits=limits, timeout=10.0
             )
+
+    def paper_version(self, version: int) -> dict[str, Any]:
+        """The paper's mission with the first dwell lengthened by ``version`` ms (mod 1 s)."""
+        mission = json.loads(json.dumps(self.paper))
+        first = mission["waypoints"][0]
+        first["dwell_s"] = first.get("dwell_s", 0.0) + 0.001 * (version % 1000)
+        return mission
 
     def connection(self) -> RawHttp | HttpxHttp:
         conn: RawHttp | HttpxHttp
@@ -425,8 +472,7 @@ class Load:
             await ok("POST", path)
         for i in range(POOL):
             await ok("POST", "/missions", json=pool_mission(i, 0))
-            for variant in (0, 1):  # check both variants plan (and warm the plan cache)
-                await ok("POST", "/plans", json={"mission": pool_mission(i, variant)})
+            await ok("POST", "/plans", json={"mission": pool_mission(i, 0)})  # it plans
         self.driver_conn = self.connection()
         if not await self.dispatch_paper(self.driver_stats):
             raise RuntimeError(f"setup: the paper mission was not dispatched: {self.driver_stats}")
@@ -517,13 +563,24 @@ class Load:
         elif route == "GET /missions":
             await self.call(s, conn, route, "GET", "/missions")
         elif route == "GET /plans/{id}":
-            await self.call(s, conn, route, "GET", f"/plans/{rng.choice(shared.plan_ids)}")
+            plan_id = rng.choice(shared.plan_ids[-RECENT_PLANS:])
+            await self.call(s, conn, route, "GET", f"/plans/{plan_id}")
         elif route == "POST /plans":
-            name = rng.choice([f"load-{i}" for i in range(POOL)] + ["paper_example"])
-            r = await self.call(s, conn, route, "POST", "/plans", json={"mission_name": name})
+            # A stored mission by name (changed by the saves since it was last planned, most
+            # of the time), or the paper's inline with a new first dwell: real planning work,
+            # not the console's plan cache (counted in plans_fresh / plans_repeated).
+            pick = rng.randrange(POOL + 1)
+            if pick < POOL:
+                body: dict[str, Any] = {"mission_name": f"load-{pick}"}
+            else:
+                body = {"mission": self.paper_version(shared.next_version())}
+            r = await self.call(s, conn, route, "POST", "/plans", json=body)
             if r is not None and r.status_code == 201:
                 plan_id = r.json()["plan_id"]
-                if plan_id not in shared.plan_ids:
+                if plan_id in shared.plan_ids:
+                    shared.plans_repeated += 1
+                else:
+                    shared.plans_fresh += 1
                     shared.plan_ids.append(plan_id)
         elif route == "POST /missions":
             body = pool_mission(rng.randrange(POOL), rng.randrange(2))
@@ -534,15 +591,13 @@ class Load:
             r = await self.call(s, conn, "GET /missions/{name}", "GET", f"/missions/load-{i}")
             if r is None or r.status_code != 200:
                 return
-            got = r.json()
-            variant = 0 if got["mission"]["waypoints"][0]["dwell_s"] > 1.5 else 1
             await self.call(
                 s,
                 conn,
                 "PUT /missions/{name}",
                 "PUT",
                 f"/missions/load-{i}",
-                json=pool_mission(i, variant),
+                json=pool_mission(i, shared.next_version()),
                 headers={"If-Match": r.headers["etag"]},
             )
 
@@ -658,7 +713,8 @@ def print_report(result: dict[str, Any]) -> None:
     )
     cpu = result["cpu"]
     print(
-        f"cpu (cores busy): server {cpu['server_cores']}, load generator "
+        f"cpu (cores busy): server {cpu['server_cores']}, its plan worker "
+        f"{cpu['server_children_cores']}, load generator "
         f"{cpu['load_generator_cores']}, other processes {cpu['other_processes_cores']}, "
         f"machine {cpu['machine_busy_cores']} of {cpu['cores']}; CPU pressure (some) "
         f"{cpu['cpu_pressure_some']:.0%}"
@@ -691,6 +747,11 @@ def print_report(result: dict[str, Any]) -> None:
         )
     print(f"\ncadence (dispatcher, since start): {result['cadence']}")
     print(f"drive clock: {result['drive_clock']}")
+    plans = result["plans"]
+    print(
+        f"POST /plans by the clients: {plans['fresh']} planned anew, {plans['repeated']} "
+        "answered from the plan cache (a mission unchanged since it was last planned)"
+    )
     print(f"runs during the test: {result['runs']}")
     print("\ntargets:")
     for name, ok in result["targets"].items():
@@ -768,6 +829,7 @@ async def run_load(
         },
         "cpu": cpu_between(mark0, mark1),
         "offered_rps": round(load.stats.offered / duration, 1),
+        "plans": {"fresh": load.shared.plans_fresh, "repeated": load.shared.plans_repeated},
         "behind_schedule_p99_ms": round(percentile(load.stats.behind_schedule_s, 99) * 1000, 1)
         if load.stats.behind_schedule_s
         else 0.0,
@@ -827,6 +889,13 @@ def main() -> None:
         default="raw",
         help="REST transport: a minimal keep-alive client (cheap) or httpx2",
     )
+    parser.add_argument(
+        "--plan-workers",
+        type=int,
+        choices=range(9),
+        help="the console's CDPR_PLAN_WORKERS (default: its own default, 1; 0 plans in the "
+        "request's thread)",
+    )
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder (logs)")
     parser.add_argument("--timeline", type=Path, help="write every request's start and latency")
@@ -848,7 +917,7 @@ def main() -> None:
     token = secrets.token_urlsafe(24)
     workdir = Path(tempfile.mkdtemp(prefix="cdpr-load-"))
     port = free_port()
-    proc, log_path = start_console(workdir, token, port)
+    proc, log_path = start_console(workdir, token, port, args.plan_workers)
     profiler: subprocess.Popen[bytes] | None = None
     try:
         deadline = time.monotonic() + 60

@@ -7,17 +7,23 @@ specific types), so another database could sit behind the same methods; only the
 
 Durability: WAL journal, and every write is committed when it happens, so a process that
 dies loses nothing it recorded (``synchronous=NORMAL``: an operating-system crash or a power
-cut may lose the last few transactions). One connection, shared by the threads under a lock.
+cut may lose the last few transactions).
+
+Connections: one writer, shared by the threads under a lock (the dispatcher's realtime
+loop writes telemetry every tick); readers each on a connection of their own, taken from
+a pool, so that a request reading a long run never holds the lock the loop waits for (WAL
+lets readers and the writer work at once). A memory database has only the one connection.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import sqlite3
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +156,10 @@ class RunStore:
         self._lock = threading.Lock()
         self._db = sqlite3.connect(target, check_same_thread=False)
         self._db.row_factory = sqlite3.Row
+        # Readers: as many as ever read at once (the request thread pool bounds that).
+        self._readers: list[sqlite3.Connection] = []
+        self._idle_readers: list[sqlite3.Connection] = []
+        self._closed = False
         with self._lock:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")
@@ -161,7 +171,37 @@ class RunStore:
 
     def close(self) -> None:
         with self._lock:
+            self._closed = True
+            for reader in self._readers:
+                reader.close()
+            self._readers.clear()
+            self._idle_readers.clear()
             self._db.close()
+
+    @contextlib.contextmanager
+    def _reading(self) -> Iterator[sqlite3.Connection]:
+        """A connection to read on: an idle reader (a new one when all are busy), or for a
+        memory database the writer's, under its lock."""
+        if self.location == ":memory:":
+            with self._lock:
+                yield self._db
+            return
+        with self._lock:
+            if self._closed:
+                raise sqlite3.ProgrammingError("the run store is closed")
+            reader = self._idle_readers.pop() if self._idle_readers else None
+        if reader is None:
+            reader = sqlite3.connect(self.location, check_same_thread=False)
+            reader.row_factory = sqlite3.Row
+            reader.execute("PRAGMA query_only=ON")
+            with self._lock:
+                self._readers.append(reader)
+        try:
+            yield reader
+        finally:
+            with self._lock:
+                if not self._closed:
+                    self._idle_readers.append(reader)
 
     # --- writing ---------------------------------------------------------------------
 
@@ -306,8 +346,8 @@ class RunStore:
     # --- reading ---------------------------------------------------------------------
 
     def get_run(self, run_id: str) -> RunInfo:
-        with self._lock:
-            row = self._db.execute(
+        with self._reading() as db:
+            row = db.execute(
                 f"SELECT {_RUN_COLUMNS} FROM runs WHERE run_id = ?", (run_id,)
             ).fetchone()
         if row is None:
@@ -316,8 +356,8 @@ class RunStore:
 
     def list_runs(self, limit: int = 50, offset: int = 0) -> list[RunInfo]:
         """Newest first."""
-        with self._lock:
-            rows = self._db.execute(
+        with self._reading() as db:
+            rows = db.execute(
                 f"SELECT {_RUN_COLUMNS} FROM runs ORDER BY created_at DESC, rowid DESC "
                 "LIMIT ? OFFSET ?",
                 (max(0, int(limit)), max(0, int(offset))),
@@ -326,8 +366,8 @@ class RunStore:
 
     def run_record(self, run_id: str) -> dict[str, Any]:
         """The plan summary, the mission as dispatched, the defects and the last position."""
-        with self._lock:
-            row = self._db.execute(
+        with self._reading() as db:
+            row = db.execute(
                 "SELECT plan_summary, mission_json, defects, last_x_mm, last_y_mm FROM runs "
                 "WHERE run_id = ?",
                 (run_id,),
@@ -351,8 +391,8 @@ class RunStore:
             wanted = list(kinds)
             query += f" AND kind IN ({', '.join('?' * len(wanted))})"
             params += wanted
-        with self._lock:
-            rows = self._db.execute(query + " ORDER BY event_id", params).fetchall()
+        with self._reading() as db:
+            rows = db.execute(query + " ORDER BY event_id", params).fetchall()
         return [
             {
                 "seq": row["event_id"],
@@ -374,8 +414,8 @@ class RunStore:
         if limit is not None:
             query += " LIMIT ?"
             params.append(int(limit))
-        with self._lock:
-            rows = self._db.execute(query, params).fetchall()
+        with self._reading() as db:
+            rows = db.execute(query, params).fetchall()
         return [dict(row) for row in rows]
 
 

@@ -91,6 +91,76 @@ def test_threads_can_write_at_the_same_time(store: RunStore) -> None:
     assert len(store.telemetry("r1")) == 400
 
 
+def test_a_reader_mid_read_does_not_hold_up_the_writer(store: RunStore) -> None:
+    """The realtime loop commits telemetry every tick: a request reading a long run must
+    not make it wait. (The store's reader context is used directly to keep a read open.)"""
+    _create(store, "r1")
+    padding = [None] * (len(TELEMETRY_COLUMNS) - 4)
+    rows = [[float(i), "mission", i, "operation_enabled", *padding] for i in range(500)]
+    store.add_telemetry("r1", rows, 0.1, None)
+    written = threading.Event()
+
+    def write() -> None:
+        store.add_telemetry("r1", rows[:1], 0.2, (1.0, 2.0))
+        store.add_event("r1", "info", "written while a read was open")
+        written.set()
+
+    with store._reading() as db:  # a read transaction, open until its rows are consumed
+        cursor = db.execute("SELECT t_s FROM run_telemetry WHERE run_id = ?", ("r1",))
+        first = cursor.fetchmany(10)
+        writer = threading.Thread(target=write)
+        writer.start()
+        assert written.wait(5), "the writer waited for a reader"
+        rest = cursor.fetchall()
+    writer.join()
+    assert len(first) + len(rest) == 500  # the open read kept its snapshot
+    assert len(store.telemetry("r1")) == 501  # a new read sees the commit at once
+    assert store.events("r1")[-1]["message"] == "written while a read was open"
+
+
+def test_reads_and_writes_at_once_lose_nothing(store: RunStore) -> None:
+    _create(store, "r1")
+    padding = [None] * (len(TELEMETRY_COLUMNS) - 4)
+    seen: list[list[int]] = [[] for _ in range(4)]
+    errors: list[BaseException] = []
+    done = threading.Event()
+
+    def write() -> None:
+        for i in range(300):
+            store.add_telemetry("r1", [[float(i), "mission", i, "operation_enabled", *padding]],
+                                i / 300, None)  # fmt: skip
+        done.set()
+
+    def read(k: int) -> None:
+        try:
+            while not done.is_set():
+                seen[k].append(len(store.telemetry("r1")))
+                store.get_run("r1")
+                store.list_runs()
+        except BaseException as exc:  # noqa: BLE001  (asserted below)
+            errors.append(exc)
+
+    threads = [threading.Thread(target=read, args=(k,)) for k in range(4)]
+    threads.append(threading.Thread(target=write))
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not errors
+    assert len(store.telemetry("r1")) == 300
+    for counts in seen:  # each reader only ever saw the record grow
+        assert counts == sorted(counts)
+
+
+def test_a_memory_store_reads_what_it_wrote() -> None:
+    memory = RunStore("sqlite://")
+    _create(memory, "r1")
+    memory.add_event("r1", "info", "hello")
+    assert memory.events("r1")[0]["message"] == "hello"
+    assert memory.get_run("r1").run_id == "r1"
+    memory.close()
+
+
 def test_active_runs_left_by_a_dead_process_are_marked_interrupted(store: RunStore) -> None:
     _create(store, "moving")
     _create(store, "waiting", state=RunState.QUEUED)

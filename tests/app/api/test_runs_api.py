@@ -180,8 +180,14 @@ def test_injected_fault_ends_the_run_faulted_and_reset_recovers(client: TestClie
     assert r.status_code == 200
     run = _wait_end(client, run_id)
     assert run["state"] == "faulted" and run["reason"]
-    drive = client.get("/api/v1/drive", headers=VIEWER).json()
-    assert drive["state"] == "fault" and drive["fault"]["message"]
+    # The run ends faulted when the fault is found; the drive may still be braking in its
+    # fault reaction (CiA 402 "fault reaction active") for a moment before it reports fault.
+    deadline = time.monotonic() + 10
+    while (drive := client.get("/api/v1/drive", headers=VIEWER).json())["state"] != "fault":
+        assert drive["state"] == "fault_reaction_active", drive
+        assert time.monotonic() < deadline, "the drive never reached its fault state"
+        time.sleep(0.01)
+    assert drive["fault"]["message"]
     assert client.post("/api/v1/drive/reset", headers=OPERATOR).status_code == 200
     _ready(client)
     next_run = client.post("/api/v1/runs", json={"plan_id": _plan(client)}, headers=OPERATOR)

@@ -188,10 +188,23 @@ class RedactTokens(logging.Filter):
 
     def filter(self, record: logging.LogRecord) -> bool:
         message = record.getMessage()
-        redacted = _SECRETS.sub(r"\g<keep>[redacted]", message)
-        if redacted != message:
-            record.msg, record.args = redacted, None
+        if _SECRETS.sub(_HIDDEN, message) == message:
+            return True
+        # Redact msg and each argument in place: uvicorn's access formatter unpacks the
+        # arguments (client, method, path, version, status) and fails on a flattened record.
+        if isinstance(record.args, tuple):
+            record.args = tuple(_redact(a) for a in record.args)
+            record.msg = _redact(record.msg)
+        if _SECRETS.sub(_HIDDEN, record.getMessage()) != record.getMessage():
+            record.msg, record.args = _SECRETS.sub(_HIDDEN, message), None  # split across args
         return True
+
+
+_HIDDEN = r"\g<keep>[redacted]"
+
+
+def _redact(value: object) -> object:
+    return _SECRETS.sub(_HIDDEN, value) if isinstance(value, str) else value
 
 
 def redact_tokens_in_server_logs() -> None:

@@ -26,9 +26,11 @@ import httpx2
 import pytest
 import uvicorn
 from fastapi.testclient import TestClient
+from uvicorn.logging import AccessFormatter, DefaultFormatter
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
+from app.api.security_headers import RedactTokens
 from app.main import create_app
 from app.settings import Settings
 
@@ -125,6 +127,28 @@ def test_no_token_in_logs_or_responses(served: str, caplog: pytest.LogCaptureFix
             assert secret.strip() not in response.text, (response.request.url, response.text)
             assert secret.strip() not in str(response.headers), response.request.url
     assert "token=[redacted]" in logged
+    # Through uvicorn's own formatters too, as its console handler writes them: a redacted
+    # request line must still format (it once became a "Logging error" traceback).
+    access = AccessFormatter('%(client_addr)s - "%(request_line)s" %(status_code)s')
+    lines = [
+        (access if r.name == "uvicorn.access" else DefaultFormatter("%(message)s")).format(r)
+        for r in caplog.records
+        if r.name.startswith("uvicorn")
+    ]
+    assert any("token=[redacted]" in line for line in lines)
+    assert not any(secret.strip() in line for line in lines for secret in [OPERATOR, VIEWER])
+
+
+def test_a_redacted_access_line_keeps_the_fields_uvicorn_formats() -> None:
+    record = logging.LogRecord(
+        "uvicorn.access", logging.INFO, __file__, 1, '%s - "%s %s HTTP/%s" %d',
+        ("127.0.0.1:5123", "GET", f"/api/v1/telemetry?token={OPERATOR}&x=1", "1.1", 101),
+        None,
+    )  # fmt: skip
+    assert RedactTokens().filter(record)
+    line = AccessFormatter('%(client_addr)s - "%(request_line)s" %(status_code)s').format(record)
+    assert line.startswith('127.0.0.1:5123 - "GET /api/v1/telemetry?token=[redacted]&x=1 HTTP/1.1')
+    assert OPERATOR not in line
 
 
 def test_the_generated_token_file_is_owner_only(settings: Settings, tmp_path: Path) -> None:

@@ -5,9 +5,11 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Query, Response, status
+from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
+from app.errors import AppError
 from app.plans.service import decimated_samples, samples_csv
 from cdpr_core import Plan
 
@@ -38,23 +40,23 @@ def plan_out(plan: Plan) -> PlanOut:
     summary="Plan and check a mission; 422 lists every violation when it is infeasible",
     responses=ERRORS,
 )
-def create_plan(
+async def create_plan(
     body: PlanRequest, services: ServicesDep, _: Operator, response: Response
 ) -> PlanOut:
+    # Async so that a request waiting for the plan worker holds no request thread: those
+    # are few (CDPR_REQUEST_THREADS), and the emergency stop may need one meanwhile.
     mission = body.mission
     if mission is None:
         assert body.mission_name is not None  # the model allows exactly one
-        entry = services.missions.get(body.mission_name)
+        entry = await run_in_threadpool(services.missions.get, body.mission_name)
         if entry.mission is None:
-            from app.errors import AppError
-
             raise AppError(
                 f"mission '{entry.name}' is not valid: {entry.error}", status_override=422
             )
         mission = entry.mission
-    plan = services.plans.plan(mission)
+    plan = await services.plans.plan_async(mission)
     response.headers["Location"] = f"/api/v1/plans/{plan.plan_id}"
-    return plan_out(plan)
+    return await run_in_threadpool(plan_out, plan)
 
 
 @router.get(

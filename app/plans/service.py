@@ -46,6 +46,15 @@ class PlanService:
         self.remember(plan)
         return plan
 
+    async def plan_async(self, mission: Mission) -> Plan:
+        """``plan`` for the event loop: no request thread waits while the worker plans."""
+        cached = self._touch(plan_id_for(mission, self.robot))
+        if cached is not None:
+            return cached
+        plan = await self.workers.plan_async(mission)
+        self.remember(plan)
+        return plan
+
     def close(self) -> None:
         self.workers.close()
 

@@ -12,6 +12,7 @@ never pays for one.
 
 from __future__ import annotations
 
+import asyncio
 import multiprocessing
 import os
 import signal
@@ -19,6 +20,8 @@ import threading
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+
+import anyio.to_thread
 
 from app.errors import AppError
 from cdpr_core import Mission, Plan, RobotConfig, plan_mission
@@ -69,24 +72,40 @@ class PlanWorkers:
         """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible."""
         if self.workers == 0:
             return plan_mission(mission, self.robot)
-        try:
-            executor, future = self._submit(mission)
-        except BrokenProcessPool:  # a worker died between plans: this mission was not lost
-            executor, future = self._submit(mission)
+        executor, future = self._submit_once_more_if_broken(mission)
         try:
             return future.result()
         except BrokenProcessPool as exc:
-            self._discard(executor)
-            raise WorkerStoppedError(
-                "the planning worker process stopped while planning this mission (killed, "
-                "or out of memory); a new one starts with the next request: try again"
-            ) from exc
+            raise self._stopped(executor) from exc
+
+    async def plan_async(self, mission: Mission) -> Plan:
+        """``plan`` for the event loop: waits for the worker without holding a thread."""
+        if self.workers == 0:
+            return await anyio.to_thread.run_sync(plan_mission, mission, self.robot)
+        executor, future = self._submit_once_more_if_broken(mission)
+        try:
+            return await asyncio.wrap_future(future)
+        except BrokenProcessPool as exc:
+            raise self._stopped(executor) from exc
 
     def close(self) -> None:
         with self._lock:
             executor, self._executor = self._executor, None
         if executor is not None:
             executor.shutdown(wait=True, cancel_futures=True)
+
+    def _submit_once_more_if_broken(self, mission: Mission) -> tuple[Executor, Future[Plan]]:
+        try:
+            return self._submit(mission)
+        except BrokenProcessPool:  # a worker died between plans: this mission was not lost
+            return self._submit(mission)
+
+    def _stopped(self, executor: Executor) -> WorkerStoppedError:
+        self._discard(executor)
+        return WorkerStoppedError(
+            "the planning worker process stopped while planning this mission (killed, "
+            "or out of memory); a new one starts with the next request: try again"
+        )
 
     def _submit(self, mission: Mission) -> tuple[Executor, Future[Plan]]:
         executor = self._running()

@@ -169,3 +169,38 @@ def test_a_worker_ends_when_the_console_is_killed() -> None:
     while time.monotonic() < deadline and alive(pids[0]):
         time.sleep(0.1)
     assert not alive(pids[0]), "the planning worker outlived its console"
+
+
+def test_plan_async_needs_no_request_thread(workers: PlanWorkers) -> None:
+    """The only request thread is busy, yet a plan from the worker arrives: a request
+    waiting for its plan holds no thread (the console runs few, CDPR_REQUEST_THREADS)."""
+    import anyio
+    import anyio.to_thread
+
+    async def scenario() -> float:
+        anyio.to_thread.current_default_thread_limiter().total_tokens = 1
+        release = threading.Event()
+        async with anyio.create_task_group() as tasks:
+            tasks.start_soon(anyio.to_thread.run_sync, release.wait)  # takes the one token
+            await anyio.sleep(0.05)
+            try:
+                with anyio.fail_after(30):
+                    plan = await workers.plan_async(PAPER)
+            finally:
+                release.set()
+        return plan.duration_s
+
+    assert anyio.run(scenario) == pytest.approx(38.658, abs=1e-3)
+
+
+def test_plan_async_raises_what_plan_raises(workers: PlanWorkers) -> None:
+    import anyio
+
+    fast = mission([(400, 900), (1600, 900)], v_max_mm_s=900.0)
+    with pytest.raises(PlanningError) as caught:
+        anyio.run(workers.plan_async, fast)
+    assert caught.value.violations and caught.value.plan is not None
+    in_thread = PlanWorkers(ROBOT, workers=0)
+    with pytest.raises(PlanningError) as here:
+        anyio.run(in_thread.plan_async, fast)
+    assert here.value.violations == caught.value.violations

@@ -11,6 +11,7 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+from anyio import to_thread
 from fastapi import FastAPI
 
 from app.api import drive, health, missions, pages, plans, runs, security_headers, telemetry
@@ -89,6 +90,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # every thread, the realtime loop too: 70 ms under load before (docs/load.md).
         gc.collect()
         gc.freeze()
+        # Blocking handlers run in this many threads (anyio's default: 40). Under saturation
+        # 40 runnable threads left the realtime loop's thread 0.6 s behind; 8 keep it in its
+        # lookahead at the same throughput (docs/load.md).
+        to_thread.current_default_thread_limiter().total_tokens = settings.request_threads
         try:
             yield
         finally:

@@ -43,6 +43,13 @@ class Settings(BaseSettings):
         description="Processes that plan missions, off the request and realtime threads; "
         "0 plans in the request's own thread",
     )
+    request_threads: int = Field(
+        8,
+        ge=1,
+        le=200,
+        description="Threads that run blocking request handlers. Few: each competes with the "
+        "realtime dispatcher loop for the interpreter (docs/load.md)",
+    )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
 
     @property

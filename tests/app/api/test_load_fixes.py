@@ -9,7 +9,9 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
+from app.main import create_app
 from app.missions import MissionStore
+from app.settings import Settings
 from cdpr_core import Mission
 
 from .conftest import OPERATOR, VIEWER
@@ -92,3 +94,25 @@ def test_the_async_dependencies_still_check_roles(client: TestClient) -> None:
     assert client.get("/api/v1/drive", headers=VIEWER).status_code == 200
     assert client.post("/api/v1/drive/enable", headers=VIEWER).status_code == 403
     assert client.post("/api/v1/drive/enable", headers=OPERATOR).status_code == 200
+
+
+def test_blocking_handlers_get_the_configured_number_of_threads(settings: Settings) -> None:
+    from anyio import to_thread
+
+    def tokens() -> float:
+        return to_thread.current_default_thread_limiter().total_tokens
+
+    with TestClient(create_app(settings.model_copy(update={"request_threads": 3}))) as client:
+        assert client.portal is not None
+        assert client.portal.call(tokens) == 3  # the loop the requests run on
+        assert client.get("/api/v1/drive", headers=VIEWER).status_code == 200
+
+
+def test_a_plan_by_name_still_plans_and_is_kept(client: TestClient) -> None:
+    first = client.post("/api/v1/plans", json={"mission_name": "paper_example"}, headers=OPERATOR)
+    assert first.status_code == 201, first.text
+    again = client.post("/api/v1/plans", json={"mission_name": "paper_example"}, headers=OPERATOR)
+    assert again.json()["plan_id"] == first.json()["plan_id"]
+    assert again.headers["Location"] == f"/api/v1/plans/{first.json()['plan_id']}"
+    missing = client.post("/api/v1/plans", json={"mission_name": "nope"}, headers=OPERATOR)
+    assert missing.status_code == 404 and "nope" in missing.json()["detail"]

@@ -5,7 +5,8 @@
     ├── ConflictError      409: the state forbids it (a run is active, version mismatch,
     │                           drive not enabled and homed, invalid transition)
     ├── PreconditionError  412/428: If-Match missing or stale
-    └── ForbiddenError     403: the token's role may not do this
+    ├── ForbiddenError     403: the token's role may not do this
+    └── WorkerStoppedError 503: the planning worker process died mid-plan (try again)
 
 Engine errors (cdpr_core.CdprError) map to 422 in the one exception handler.
 """
@@ -45,3 +46,8 @@ class PreconditionError(AppError):
 class ForbiddenError(AppError):
     status = 403
     title = "Forbidden"
+
+
+class WorkerStoppedError(AppError):
+    status = 503
+    title = "Service unavailable"

@@ -25,7 +25,6 @@ from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
 TEST = "tests/app/api/test_schemathesis.py::test_api_conforms_to_its_schema"
 MEMORY_CAP_BYTES = 8 * 1024**3
 
@@ -35,7 +34,6 @@ class Outcomes:
 
     def __init__(self) -> None:
         self.failed: dict[str, str] = {}
-        self.passed: set[str] = set()
 
     def pytest_runtest_logreport(self, report: Any) -> None:
         label = (report.head_line or "").partition("[")[2].rstrip("]")  # the nodeid has none
@@ -43,8 +41,6 @@ class Outcomes:
             text = str(report.longrepr)
             codes = sorted({line.strip() for line in text.splitlines() if " - ST" in line})
             self.failed[label] = "; ".join(codes) or text.splitlines()[-1][:200]
-        elif report.when == "call" and report.passed:
-            self.passed.add(label)
 
 
 def main() -> int:

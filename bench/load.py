@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import itertools
 import json
 import os
 import random
@@ -244,17 +245,25 @@ class Shared:
     """What the clients know: run ids, plan ids, mission versions (for If-Match)."""
 
     run_ids: list[str] = field(default_factory=list)
-    plan_ids: list[str] = field(default_factory=list)
+    plan_ids: list[str] = field(default_factory=list)  # in the order they were made
+    plan_ids_seen: set[str] = field(default_factory=set)
     paper_plan_id: str = ""
     versions: int = 0  # every save and every inline plan of the paper's mission takes the next
     plans_fresh: int = 0  # POST /plans that gave a plan_id not seen before: planned anew
     plans_repeated: int = 0  # ... and that gave one seen before (the console's plan cache)
+    runs: list[dict[str, Any]] = field(default_factory=list)  # the runs that ended
+
+    def add_plan(self, plan_id: str) -> bool:
+        """Remember ``plan_id``; whether it is new."""
+        if plan_id in self.plan_ids_seen:
+            return False
+        self.plan_ids_seen.add(plan_id)
+        self.plan_ids.append(plan_id)
+        return True
 
     def next_version(self) -> int:
         self.versions += 1
         return self.versions
-
-    runs: list[dict[str, Any]] = field(default_factory=list)
 
 
 def pool_mission(i: int, variant: int) -> dict[str, Any]:
@@ -416,10 +425,9 @@ class Load:
 
     def paper_version(self, version: int) -> dict[str, Any]:
         """The paper's mission with the first dwell lengthened by ``version`` ms (mod 1 s)."""
-        mission = json.loads(json.dumps(self.paper))
-        first = mission["waypoints"][0]
-        first["dwell_s"] = first.get("dwell_s", 0.0) + 0.001 * (version % 1000)
-        return mission
+        first, *rest = self.paper["waypoints"]
+        first = {**first, "dwell_s": first.get("dwell_s", 0.0) + 0.001 * (version % 1000)}
+        return {**self.paper, "waypoints": [first, *rest]}
 
     def connection(self) -> RawHttp | HttpxHttp:
         conn: RawHttp | HttpxHttp
@@ -453,7 +461,8 @@ class Load:
             return None
         took = time.perf_counter() - start
         stats.latency_s[route].append(took)
-        stats.timeline.append((time.monotonic() - took, took, route))
+        if self.args.timeline is not None:  # the only reader; it costs on every request
+            stats.timeline.append((time.monotonic() - took, took, route))
         stats.statuses[route][str(response.status_code)] += 1
         return response
 
@@ -497,8 +506,7 @@ class Load:
             return False
         plan_id = r.json()["plan_id"]
         self.shared.paper_plan_id = plan_id
-        if plan_id not in self.shared.plan_ids:
-            self.shared.plan_ids.append(plan_id)
+        self.shared.add_plan(plan_id)
         r = await self.call(
             stats,
             conn,
@@ -521,8 +529,8 @@ class Load:
             r = await self.call(
                 self.driver_stats, conn, "GET /runs/{id} (driver)", "GET", f"/runs/{run_id}"
             )
-            if r is not None and r.status_code == 200 and r.json()["state"] not in ACTIVE:
-                run = r.json()
+            run = r.json() if r is not None and r.status_code == 200 else None
+            if run is not None and run["state"] not in ACTIVE:
                 self.shared.runs.append(
                     {k: run[k] for k in ("run_id", "state", "started_at", "ended_at", "reason")}
                 )
@@ -537,7 +545,7 @@ class Load:
     async def client(self, index: int) -> None:
         rng = random.Random(1000 + index)
         conn = self.connection()
-        routes, weights = list(MIX), list(MIX.values())
+        routes, cum_weights = list(MIX), list(itertools.accumulate(MIX.values()))
         period = 1.0 / self.args.rate_hz if self.args.rate_hz > 0 else 0.0
         next_at = time.monotonic() + rng.uniform(0, period)  # spread the first requests
         while True:
@@ -550,7 +558,7 @@ class Load:
                 return
             next_at = max(next_at, time.monotonic()) + period * rng.uniform(0.5, 1.5)
             self.stats.offered += 1
-            await self.one(conn, rng.choices(routes, weights)[0], rng)
+            await self.one(conn, rng.choices(routes, cum_weights=cum_weights)[0], rng)
 
     async def one(self, conn: RawHttp | HttpxHttp, route: str, rng: random.Random) -> None:
         s, shared = self.stats, self.shared
@@ -577,11 +585,10 @@ class Load:
             r = await self.call(s, conn, route, "POST", "/plans", json=body)
             if r is not None and r.status_code == 201:
                 plan_id = r.json()["plan_id"]
-                if plan_id in shared.plan_ids:
-                    shared.plans_repeated += 1
-                else:
+                if shared.add_plan(plan_id):
                     shared.plans_fresh += 1
-                    shared.plan_ids.append(plan_id)
+                else:
+                    shared.plans_repeated += 1
         elif route == "POST /missions":
             body = pool_mission(rng.randrange(POOL), rng.randrange(2))
             body["name"] = f"load-new-{rng.randrange(NEW_NAMES)}"

@@ -12,7 +12,6 @@ machinery sends are declared on every operation they can reach, not route by rou
 from __future__ import annotations
 
 import logging
-import math
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -30,6 +29,7 @@ from app.api.schemas import (
 )
 from app.api.security_headers import headers_for
 from app.errors import AppError
+from app.json_safe import json_safe
 from cdpr_core import CdprError, InputError, KinematicsError, PlanningError
 
 log = logging.getLogger("cdpr.api")
@@ -60,19 +60,7 @@ def problem(
     **extra: Any,
 ) -> JSONResponse:
     body = {"type": "about:blank", "title": title, "status": status, "detail": detail, **extra}
-    return JSONResponse(_json_safe(body), status_code=status, media_type=PROBLEM, headers=headers)
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN and infinity, which JSON cannot carry, as null: a violation at a singular pose
-    (the platform on an anchor) has NaN speeds and tensions, and must still be answered."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
+    return JSONResponse(json_safe(body), status_code=status, media_type=PROBLEM, headers=headers)
 
 
 def declare_problems(document: dict[str, Any]) -> dict[str, Any]:
@@ -145,7 +133,9 @@ def install_problem_handlers(app: FastAPI) -> None:
     build_openapi = app.openapi
 
     def openapi() -> dict[str, Any]:
-        return declare_problems(build_openapi())  # FastAPI caches the document; amended once
+        if app.openapi_schema is None:  # FastAPI builds the document once and keeps it
+            return declare_problems(build_openapi())
+        return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
 

@@ -9,16 +9,12 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from app.drive import FaultKind
+from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
 from cdpr_core import Mission
 
 PAPER_EXAMPLE: dict[str, Any] = json.loads(
     (Path(__file__).resolve().parents[2] / "missions" / "paper_example.json").read_text()
 )
-# The mission store's name rule (app/missions/store.py) as a JSON Schema pattern, so the
-# schema says which names a file can have: a letter or digit first, then letters, digits,
-# '_', '-' and single dots, never a dot last; 1 to 64 characters. ('robot' is reserved.)
-MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
-MISSION_NAME_MAX = 64
 MISSION_NAME_RULE = (
     "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', starting "
     "with a letter or digit, with no '..', no final '.' and no path separators"

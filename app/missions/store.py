@@ -18,7 +18,12 @@ from app.errors import ConflictError, NotFoundError, PreconditionError
 from cdpr_core import Mission, MissionFileError
 from cdpr_core._files import atomic_write_text
 
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+# The name rule, also the JSON Schema pattern of every mission name in the API: a letter
+# or digit first, then letters, digits, '_', '-' and single dots, never a dot last.
+MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
+MISSION_NAME_MAX = 64
+_MISSION_NAME = re.compile(MISSION_NAME_PATTERN)
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")  # files list() looks at
 RESERVED = {"robot"}
 
 
@@ -28,7 +33,7 @@ class MissionNameError(ValueError):
 
 def validate_mission_name(name: str) -> str:
     """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot'."""
-    if not NAME_PATTERN.fullmatch(name) or ".." in name or name.endswith("."):
+    if len(name) > MISSION_NAME_MAX or not _MISSION_NAME.fullmatch(name):
         raise MissionNameError(
             "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', "
             "starting with a letter or digit, with no '..' and no path separators"

@@ -38,8 +38,7 @@ class PlanService:
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
-        # Planning is deterministic: the same mission on the same robot is the same plan.
-        cached = self._touch(plan_id_for(mission, self.robot))
+        cached = self._cached(mission)
         if cached is not None:
             return cached
         plan = self.workers.plan(mission)
@@ -48,7 +47,7 @@ class PlanService:
 
     async def plan_async(self, mission: Mission) -> Plan:
         """``plan`` for the event loop: no request thread waits while the worker plans."""
-        cached = self._touch(plan_id_for(mission, self.robot))
+        cached = self._cached(mission)
         if cached is not None:
             return cached
         plan = await self.workers.plan_async(mission)
@@ -64,6 +63,10 @@ class PlanService:
             self._cache.move_to_end(plan.plan_id)
             while len(self._cache) > self._size:
                 self._cache.popitem(last=False)
+
+    def _cached(self, mission: Mission) -> Plan | None:
+        # Planning is deterministic: the same mission on the same robot is the same plan.
+        return self._touch(plan_id_for(mission, self.robot))
 
     def _touch(self, plan_id: str) -> Plan | None:
         with self._lock:

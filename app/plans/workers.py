@@ -23,7 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import anyio.to_thread
 
-from app.errors import AppError
+from app.errors import WorkerStoppedError
 from cdpr_core import Mission, Plan, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
 
@@ -52,11 +52,6 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 def _plan_in_worker(mission: Mission) -> Plan:
     return plan_mission(mission, _robot)
-
-
-class WorkerStoppedError(AppError):
-    status = 503
-    title = "Service unavailable"
 
 
 class PlanWorkers:

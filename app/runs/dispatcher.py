@@ -312,7 +312,9 @@ class Dispatcher:
     def snapshot(self) -> dict[str, Any]:
         """The live state for a telemetry stream: drive, platform, cables, run."""
         telemetry = self.drive.telemetry()
-        run = self.current_run()
+        with self._lock:  # one wait for the realtime loop's tick, not one per figure
+            run = self.current_run()
+            cadence = self.cadence()
         return {
             "at": utc_now(),
             "drive": telemetry.to_dict(),
@@ -320,7 +322,7 @@ class Dispatcher:
             "run_state": None if run is None else str(run.state),
             "progress": None if run is None else run.progress,
             "run": None if run is None else run.to_dict(),
-            "cadence": self.cadence(),
+            "cadence": cadence,
         }
 
     def cadence(self) -> dict[str, Any]:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import sqlite3
 import threading
@@ -28,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from app.errors import NotFoundError
+from app.json_safe import json_safe
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 
 SCHEMA_VERSION = 1
@@ -130,19 +130,8 @@ def sqlite_target(url_or_path: str | os.PathLike[str]) -> str:
     return rest[1:]
 
 
-def _clean(value: Any) -> Any:
-    """JSON has no NaN: store it as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
-
-
 def _dumps(value: Any) -> str:
-    return json.dumps(_clean(value), separators=(",", ":"), allow_nan=False)
+    return json.dumps(json_safe(value), separators=(",", ":"), allow_nan=False)
 
 
 class RunStore:
@@ -156,7 +145,9 @@ class RunStore:
         self._lock = threading.Lock()
         self._db = sqlite3.connect(target, check_same_thread=False)
         self._db.row_factory = sqlite3.Row
-        # Readers: as many as ever read at once (the request thread pool bounds that).
+        # Readers: as many as ever read at once (the request thread pool bounds that), under
+        # a lock of their own: taking one never waits for the writer's commit.
+        self._pool_lock = threading.Lock()
         self._readers: list[sqlite3.Connection] = []
         self._idle_readers: list[sqlite3.Connection] = []
         self._closed = False
@@ -170,12 +161,13 @@ class RunStore:
             self._db.commit()
 
     def close(self) -> None:
-        with self._lock:
+        with self._pool_lock:
             self._closed = True
             for reader in self._readers:
                 reader.close()
             self._readers.clear()
             self._idle_readers.clear()
+        with self._lock:
             self._db.close()
 
     @contextlib.contextmanager
@@ -186,7 +178,7 @@ class RunStore:
             with self._lock:
                 yield self._db
             return
-        with self._lock:
+        with self._pool_lock:
             if self._closed:
                 raise sqlite3.ProgrammingError("the run store is closed")
             reader = self._idle_readers.pop() if self._idle_readers else None
@@ -194,12 +186,15 @@ class RunStore:
             reader = sqlite3.connect(self.location, check_same_thread=False)
             reader.row_factory = sqlite3.Row
             reader.execute("PRAGMA query_only=ON")
-            with self._lock:
+            with self._pool_lock:
+                if self._closed:  # closed while this one opened: it would never be closed
+                    reader.close()
+                    raise sqlite3.ProgrammingError("the run store is closed")
                 self._readers.append(reader)
         try:
             yield reader
         finally:
-            with self._lock:
+            with self._pool_lock:
                 if not self._closed:
                     self._idle_readers.append(reader)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pickle
-from pathlib import Path
 
 import pytest
 
@@ -18,15 +17,12 @@ from cdpr_core import (
 )
 from cdpr_core.errors import FieldProblem
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 def roundtrip(exc: Exception) -> Exception:
     return pickle.loads(pickle.dumps(exc))  # noqa: S301  (our own bytes)
 
 
-def test_planning_error_keeps_its_violations_plan_and_message() -> None:
-    robot = RobotConfig.load(ROOT / "missions" / "robot.json")
+def test_planning_error_keeps_its_violations_plan_and_message(robot: RobotConfig) -> None:
     fast = Mission.model_validate(
         {
             "name": "too fast",

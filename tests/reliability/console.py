@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,18 +23,13 @@ from typing import Any, TypeVar
 
 import httpx
 
+from tests.e2e.harness import free_port
+
 ROOT = Path(__file__).resolve().parents[2]
 OPERATOR = "reliability-operator"
 VIEWER = "reliability-viewer"
 API = "/api/v1"
 T = TypeVar("T")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = 30.0) -> T:

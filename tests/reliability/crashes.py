@@ -329,9 +329,9 @@ def _after_restart(console: Console, work: Workdir, record: KillRecord) -> None:
     record.missions_listed_ok = all(m["error"] is None for m in listed)
 
 
-def crash_loop(work: Workdir, iterations: int, seed: int, progress: Any = None) -> list[KillRecord]:
+def crash_loop(work: Workdir, iterations: int, seed: int) -> list[KillRecord]:
     """``iterations`` kills, each followed by a restart that checks it (see the module
-    docstring). ``progress(record)`` is called once a kill has been checked."""
+    docstring)."""
     rng = random.Random(seed)
     hammer = MissionHammer(seed + 1)
     (work.missions / f"{GRID['name']}.json").write_text(json.dumps(GRID, indent=2) + "\n")
@@ -345,8 +345,6 @@ def crash_loop(work: Workdir, iterations: int, seed: int, progress: Any = None) 
                 pending.restart_s = restart_s
                 _after_restart(console, work, pending)
                 records.append(pending)
-                if progress is not None:
-                    progress(pending)
                 pending = None
             if i == iterations:
                 break

@@ -160,10 +160,10 @@ class FaultOutcome:
         return self.stopping_mm <= self.allowed_mm
 
 
-def paper_setup(root: Path = ROOT) -> tuple[RobotConfig, Plan, Plan]:
+def paper_setup() -> tuple[RobotConfig, Plan, Plan]:
     """The default robot, the paper's plan, and the approach leg the dispatcher will plan."""
-    robot = RobotConfig.load(root / "missions" / "robot.json")
-    mission = Mission.load(root / "missions" / "paper_example.json")
+    robot = RobotConfig.load(ROOT / "missions" / "robot.json")
+    mission = Mission.load(ROOT / "missions" / "paper_example.json")
     plan = plan_mission(mission, robot)
     approach = plan_leg(robot, mission, robot.home_mm, plan.position_mm[0], "approach")
     return robot, plan, approach

@@ -55,7 +55,6 @@ class Console:
     client: TestClient
     settings: Settings
     run_id: str
-    before: dict[str, Any] = field(default_factory=dict)
 
 
 def _state(settings: Settings) -> dict[str, Any]:

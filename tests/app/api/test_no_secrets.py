@@ -13,18 +13,14 @@ from __future__ import annotations
 import logging
 import os
 import secrets
-import shutil
-import socket
 import stat
 import subprocess
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx2
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
 from uvicorn.logging import AccessFormatter, DefaultFormatter
 from websockets.exceptions import InvalidStatus
@@ -34,7 +30,7 @@ from app.api.security_headers import RedactTokens
 from app.main import create_app
 from app.settings import Settings
 
-from .conftest import ROOT
+from .conftest import ROOT, serving
 
 OPERATOR = "op-" + secrets.token_urlsafe(18)
 VIEWER = "view-" + secrets.token_urlsafe(18)
@@ -42,44 +38,12 @@ CLIENT_LOGGERS = ("websockets.client", "httpx", "httpcore")
 NEAR_MISSES = [OPERATOR[:-1], OPERATOR + "x", OPERATOR.upper(), " " + OPERATOR + " x"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 @pytest.fixture
-def served(tmp_path: Path) -> Iterator[str]:
-    missions = tmp_path / "missions"
-    missions.mkdir()
-    for name in ("robot.json", "paper_example.json"):
-        shutil.copy(ROOT / "missions" / name, missions / name)
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        missions_dir=missions,
-        api_tokens={OPERATOR: "operator", VIEWER: "viewer"},
-        clock="simulated",
-        enable_scene=False,
-    )
-    port = _free_port()
-    config = uvicorn.Config(
-        create_app(settings),
-        host="127.0.0.1",
-        port=port,
-        log_config=None,  # records propagate to the root logger, where caplog sees them
-        log_level="debug",
-    )
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    yield f"127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=30)
+def served(settings: Settings) -> Iterator[str]:
+    settings = settings.model_copy(update={"api_tokens": {OPERATOR: "operator", VIEWER: "viewer"}})
+    # log_config=None: records propagate to the root logger, where caplog sees them
+    with serving(create_app(settings), log_config=None, log_level="debug") as port:
+        yield f"127.0.0.1:{port}"
 
 
 def _exercise(host: str) -> list[httpx2.Response]:

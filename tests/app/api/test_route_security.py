@@ -13,16 +13,11 @@ files and the API description are public.
 from __future__ import annotations
 
 import re
-import shutil
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 from fastapi.routing import iter_route_contexts
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
@@ -30,8 +25,9 @@ from starlette.websockets import WebSocketDisconnect
 from app.api.security_headers import _installed_viser_hashes, page_policy, scene_policy
 from app.main import create_app
 from app.settings import Settings
+from tests.e2e.harness import BROWSER_ARGS, CHROMIUM
 
-from .conftest import OPERATOR, ROOT, VIEWER
+from .conftest import OPERATOR, VIEWER, serving
 
 APP = create_app(Settings(api_tokens={"t": "operator"}, enable_scene=False))  # routes only
 OPERATIONS = sorted(
@@ -232,53 +228,14 @@ def test_the_scene_policy_allows_viser_by_hash_not_inline_scripts() -> None:
     assert policy["frame-ancestors"] == "'self'"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 @pytest.fixture
-def served_with_scene(tmp_path: Path) -> Iterator[str]:
+def served_with_scene(settings: Settings) -> Iterator[str]:
     """The console with its scene under a real uvicorn, in this process, on loopback."""
-    missions = tmp_path / "missions"
-    missions.mkdir()
-    for name in ("robot.json", "paper_example.json"):
-        shutil.copy(ROOT / "missions" / name, missions / name)
-    settings = Settings(
-        data_dir=tmp_path / "data",
-        missions_dir=missions,
-        api_tokens={"op-token": "operator"},
-        clock="simulated",
-        viser_port=0,
-    )
-    port = _free_port()
-    server = uvicorn.Server(
-        uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning")
-    )
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=30)
+    with_scene = settings.model_copy(update={"enable_scene": True})
+    with serving(create_app(with_scene), log_level="warning") as port:
+        yield f"http://127.0.0.1:{port}"
 
 
-CHROMIUM = Path("/usr/bin/chromium")
-# From /work/shared/spec/VISER_NOTES.md: the system browser, software WebGL, no network.
-BROWSER_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 RECORD_VIOLATIONS = """
 window.__violations = [];
 document.addEventListener("securitypolicyviolation", (e) =>

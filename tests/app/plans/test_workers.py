@@ -15,10 +15,10 @@ import pytest
 from app.plans import PlanService, PlanWorkers
 from app.plans.workers import WorkerStoppedError
 from cdpr_core import InputError, Mission, PlanningError, RobotConfig, plan_mission
+from tests.conftest import MISSIONS, ROOT
 
-ROOT = Path(__file__).resolve().parents[3]
-ROBOT = RobotConfig.load(ROOT / "missions" / "robot.json")
-PAPER = Mission.load(ROOT / "missions" / "paper_example.json")
+ROBOT = RobotConfig.load(MISSIONS / "robot.json")
+PAPER = Mission.load(MISSIONS / "paper_example.json")
 
 
 def mission(points: list[tuple[float, float]], v_max_mm_s: float = 200.0) -> Mission:

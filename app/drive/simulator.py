@@ -692,6 +692,8 @@ class SimulatedDrive:
         short = self._torque_short_for_ramp() if self._reaction == "ramp" else None
         if self._reaction == "ramp" and self._powered() and short is None:
             self._ref.ramp_to_rest(self._qs_decel)
+            if self._ref.mode != "ramp":  # already at rest: no ramp to end the reaction
+                self._reaction = "brake"
         else:
             self._reaction = "brake"
         self._enter(S.FAULT_REACTION_ACTIVE, f"fault {fault.code}")

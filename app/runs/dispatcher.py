@@ -647,7 +647,10 @@ class Dispatcher:
                 )
                 self.drive.quick_stop(reason)
                 self._end(run, R.FAULTED, reason, "release")
-        at_rest = telemetry.at_rest or telemetry.state not in POWERED
+        # Released only once the drive has settled: at rest, and past its fault reaction
+        # (it reports 'fault' a cycle after the ramp; idle, the simulated one never would).
+        settled = telemetry.at_rest and telemetry.state is not DriveState.FAULT_REACTION_ACTIVE
+        at_rest = settled or telemetry.state not in POWERED
         if run.state not in ACTIVE_STATES and run.closing is not None and at_rest:
             if run.closing == "disable":
                 self.drive.disable()

@@ -330,3 +330,17 @@ def test_stopping_the_console_interrupts_an_active_run(
     info = dispatcher.get_run(run.run_id)
     assert info.state is R.INTERRUPTED and info.reason == "the console stopped during the run"
     assert dispatcher.drive.state is DriveState.SWITCH_ON_DISABLED
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.001, 0.005, 0.013, 0.02, 0.05, 0.1, 0.25, 0.5])
+def test_a_run_ended_by_a_fault_releases_the_drive_only_once_it_reports_the_fault(
+    dispatcher: Dispatcher, dwell_plan: Plan, after_s: float
+) -> None:
+    """The run is faulted when the fault is found; the drive is released (and, on the
+    simulated clock, no longer advanced) only after its fault reaction has ended."""
+    run = dispatcher.dispatch(dwell_plan)
+    dispatcher.tick()  # the run has begun: the fault comes at after_s into its motion
+    dispatcher.drive.inject_fault("slack_cable", after_s=dispatcher.drive.telemetry().t_s + after_s)
+    tick_until(dispatcher, lambda: _idle(dispatcher))
+    assert dispatcher.get_run(run.run_id).state is R.FAULTED
+    assert dispatcher.drive.state is DriveState.FAULT

@@ -67,3 +67,12 @@ def test_samples_decimate_and_come_as_csv(client: TestClient) -> None:
     assert len(rows) == 388 and float(rows[0]["x_mm"]) == 200.0
     too_fast = client.get(f"/api/v1/plans/{plan_id}/samples?rate_hz=5000", headers=VIEWER)
     assert too_fast.status_code == 422 and "control rate" in too_fast.json()["detail"]
+
+
+def test_a_reserved_name_to_plan_is_refused_in_words(client: TestClient) -> None:
+    """'robot' matches the name pattern but names the robot file: 422, not a server error."""
+    for name in ("robot", "Robot"):
+        r = client.post("/api/v1/plans", json={"mission_name": name}, headers=OPERATOR)
+        assert r.status_code == 422, r.text
+        assert r.json()["title"] == "Invalid mission name"
+        assert "reserved for the robot file" in r.json()["detail"]

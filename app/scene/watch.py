@@ -54,6 +54,7 @@ class RunWatch:
         self._trail_drawn_at = 0.0
         self._trail_drawn: tuple[Any, ...] = ()
         self._watched_runs: set[str] = set()
+        self._told_run: str | None = None  # its end is told; the snapshot may still show it
         self._shown: tuple[Any, ...] = ()
         self._last_position: tuple[float, float] | None = None
         self._last_fault: str | None = None
@@ -122,7 +123,7 @@ class RunWatch:
                 self._tell_all("Drive fault", live.fault, "red")
             self._last_fault = live.fault
         with self._lock:
-            if live.run_id is not None:
+            if live.run_id is not None and live.run_id != self._told_run:
                 self._watched_runs.add(live.run_id)
             watched = list(self._watched_runs)
         ended = [r for r in watched if r != live.run_id or not live.run_active]
@@ -130,6 +131,7 @@ class RunWatch:
             if self._tell_run_end(run_id):
                 with self._lock:
                     self._watched_runs.discard(run_id)
+                    self._told_run = run_id
                 self._refresh_lists()
         run = (live.run_id, live.run_state)
         now = time.monotonic()

@@ -202,3 +202,25 @@ def test_a_run_too_short_to_be_seen_running_is_still_told_to_everyone(
     told.clear()
     scene._feed.poll_once()
     assert told == []  # told once
+
+
+def test_a_run_that_ended_is_told_once_while_the_drive_comes_to_rest(
+    scene: Any, client: FakeClient, services: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """After an abort the dispatcher keeps the ended run in its snapshot until the drive is
+    at rest; every poll of that time sees it, and must not announce it again."""
+    told: list[str] = []
+    monkeypatch.setattr(scene, "tell_all", lambda title, body, color="blue": told.append(title))
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.plan(client)
+    scene.dispatch(client)
+    run = services.dispatcher.run
+    services.dispatcher.run = type(run)(**{**run.__dict__, "state": "aborted"})
+    services.dispatcher.snapshot_value = {
+        "drive": {"state": "quick_stop_active", "homed": True, "x_mm": 1200.0, "y_mm": 900.0},
+        "run": {"run_id": run.run_id, "state": "aborted", "progress": 0.4, "mission_name": "m"},
+    }
+    for _ in range(5):
+        scene._feed.poll_once()
+    assert told.count("Run aborted") == 1

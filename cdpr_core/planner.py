@@ -230,11 +230,12 @@ def _limited_by(shape: Profile, duration_s: float) -> tuple[str, ...]:
     return tuple(describe(duration_s)) if callable(describe) else ()
 
 
-def _check_sample_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> None:
-    """Refuse, before allocating anything, a plan whose samples cannot be held: a move that
-    never ends (limits so small its duration overflows) or a mission over MAX_PLAN_SAMPLES.
+def _cycles_within_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> tuple[Array, Array]:
+    """Control cycles of each move (at least one) and each dwell, as whole-number floats.
 
-    move_s (K,) nominal segment durations, s; dwell_s (K + 1,) dwell times, s.
+    Refuses, before anything large is allocated, a plan whose samples cannot be held: a move
+    that never ends (limits so small its duration overflows) or a mission over
+    MAX_PLAN_SAMPLES. move_s (K,) nominal segment durations, s; dwell_s (K + 1,) dwells, s.
     """
     never = np.flatnonzero(~np.isfinite(move_s) | (move_s < 0))
     if never.size:
@@ -243,8 +244,9 @@ def _check_sample_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> None:
             "profile",
         )
     with np.errstate(over="ignore"):  # an overflow is an infinite count: refused below
-        move_samples = float(np.maximum(np.ceil(move_s * rate_hz - 1e-9), 1).sum())
-        dwell_samples = float(np.ceil(dwell_s * rate_hz - 1e-9).sum())  # as plan_mission counts
+        move_cycles = np.maximum(np.ceil(move_s * rate_hz - 1e-9), 1)
+        dwell_cycles = np.ceil(dwell_s * rate_hz - 1e-9)
+        move_samples, dwell_samples = float(move_cycles.sum()), float(dwell_cycles.sum())
     n = 1.0 + move_samples + dwell_samples
     if n > MAX_PLAN_SAMPLES:
         field, cause = (
@@ -258,6 +260,7 @@ def _check_sample_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> None:
             f"this rate): {cause}, lower control_rate_hz or split the mission",
             field,
         )
+    return move_cycles, dwell_cycles
 
 
 def plan_mission(
@@ -298,11 +301,11 @@ def plan_mission(
         shapes = generic(profile, robot, points[:-1], points[1:])
         nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
         cruise = accel = np.ones_like(length)
-    _check_sample_budget(nominal_s, dwell, rate)
-    cycles = np.maximum(np.ceil(nominal_s * rate - 1e-9), 1).astype(np.int64)
+    move_cycles, dwell_cycles_f = _cycles_within_budget(nominal_s, dwell, rate)
+    cycles = move_cycles.astype(np.int64)
     stretch = nominal_s / (cycles / rate)
     cruise, accel, duration = cruise * stretch, accel * stretch**2, cycles / rate
-    dwell_cycles = np.ceil(dwell * rate - 1e-9).astype(np.int64)
+    dwell_cycles = dwell_cycles_f.astype(np.int64)
 
     # Blocks: dwell 0, move 0, dwell 1, move 1, ..., dwell K-1. Every per-sample
     # quantity is a per-block value repeated over the block's samples; a dwell

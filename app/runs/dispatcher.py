@@ -645,8 +645,7 @@ class Dispatcher:
                     f"{self.stall_timeout_s:g} s (its reference: {telemetry.motion}): "
                     "the setpoint stream is not reaching it"
                 )
-                self.drive.quick_stop(reason)
-                self._end(run, R.FAULTED, reason, "release")
+                self._stop_run(run, R.FAULTED, reason, closing="release")
         # Released only once the drive has settled: at rest, and past its fault reaction
         # (it reports 'fault' a cycle after the ramp; idle, the simulated one never would).
         settled = telemetry.at_rest and telemetry.state is not DriveState.FAULT_REACTION_ACTIVE
@@ -671,13 +670,13 @@ class Dispatcher:
             {"target_mm": _xy(end), "reached_mm": reached, "error_mm": error},
         )
 
-    def _stop_run(self, run: _Run, state: RunState, reason: str) -> None:
+    def _stop_run(self, run: _Run, state: RunState, reason: str, closing: str = "disable") -> None:
         if run.state is R.QUEUED:
             self._end(run, state, f"{reason} before it started", None)
             self._release()
             return
         self.drive.quick_stop(reason)
-        self._end(run, state, reason, "disable")
+        self._end(run, state, reason, closing)
 
     def _shutdown(self) -> None:
         """The console is stopping: stop an active run along the path and record it."""

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from app.drive import DriveState, DriveTelemetry, DriveTrace, SimulatedDrive
+from app.drive import DriveState, DriveTrace, SimulatedDrive
 from app.errors import ConflictError
 from app.runs import Dispatcher, RunState, RunStore
 from app.runs.program import plan_leg
@@ -59,49 +59,15 @@ TOLERANCE_MM = 0.05
 MAX_TICKS = 2000  # 400 s of drive time at 0.2 s per tick: far beyond any run here
 
 
-class TracingDrive:
-    """The Drive protocol around a SimulatedDrive, keeping every trace ``sync`` returns."""
+class TracingDrive(SimulatedDrive):
+    """A SimulatedDrive that keeps every trace ``sync`` returns."""
 
-    def __init__(self, drive: SimulatedDrive) -> None:
-        self.sim = drive
+    def __init__(self, robot: RobotConfig) -> None:
+        super().__init__(robot)
         self.traces: list[DriveTrace] = []
 
-    @property
-    def state(self) -> DriveState:
-        return self.sim.state
-
-    def telemetry(self) -> DriveTelemetry:
-        return self.sim.telemetry()
-
-    def enable(self) -> None:
-        self.sim.enable()
-
-    def disable(self) -> None:
-        self.sim.disable()
-
-    def home(self) -> None:
-        self.sim.home()
-
-    def fault_reset(self) -> None:
-        self.sim.fault_reset()
-
-    def quick_stop(self, reason: str = "") -> None:
-        self.sim.quick_stop(reason)
-
-    def halt(self) -> None:
-        self.sim.halt()
-
-    def configure(self, control_rate_hz: float, quick_stop_decel_mm_s2: float) -> None:
-        self.sim.configure(control_rate_hz, quick_stop_decel_mm_s2)
-
-    def stream_setpoints(self, setpoints_mm: NDArray[np.float64]) -> None:
-        self.sim.stream_setpoints(setpoints_mm)
-
-    def end_stream(self) -> None:
-        self.sim.end_stream()
-
     def sync(self, cycles: int) -> DriveTrace:
-        trace = self.sim.sync(cycles)
+        trace = super().sync(cycles)
         self.traces.append(trace)
         return trace
 
@@ -200,10 +166,9 @@ def run_case(
     then recover (reset, enable, home as each fault needs) and run the plan again."""
     wall = time.perf_counter()
     robot, plan, approach = setup or paper_setup()
-    sim = SimulatedDrive(robot)
+    sim = drive = TracingDrive(robot)
     sim.enable()
     sim.home()
-    drive = TracingDrive(sim)
     store = RunStore("sqlite://")
     dispatcher = Dispatcher(drive, store, robot, clock="simulated")
     try:
@@ -235,7 +200,7 @@ def _measure(
     plan: Plan,
     run: Any,
 ) -> FaultOutcome:
-    sim = drive.sim
+    sim = drive
     telemetry = sim.telemetry()
     rate = telemetry.control_rate_hz
     a = telemetry.quick_stop_decel_mm_s2
@@ -318,7 +283,7 @@ def _measure(
 
 def _recover(kind: str, drive: TracingDrive, dispatcher: Dispatcher, plan: Plan) -> Recovery:
     """Reset, enable, home as the drive asks, then run the plan again to its end."""
-    sim, out = drive.sim, Recovery()
+    sim, out = drive, Recovery()
 
     def refused(step: str, action: Any) -> None:
         try:

@@ -14,7 +14,17 @@ from contextlib import asynccontextmanager
 from anyio import to_thread
 from fastapi import FastAPI
 
-from app.api import drive, health, missions, pages, plans, runs, security_headers, telemetry
+from app.api import (
+    docs,
+    drive,
+    health,
+    missions,
+    pages,
+    plans,
+    runs,
+    security_headers,
+    telemetry,
+)
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
@@ -105,6 +115,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=health.VERSION,
         description=DESCRIPTION,
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's pages load from a CDN: app.api.docs serves them offline
+        redoc_url=None,  # no ReDoc: its build loads a logo from its maker's CDN
     )
     install_problem_handlers(app)
     for router in (
@@ -112,6 +124,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1
+    app.include_router(docs.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(security_headers.SecurityHeaders)  # outermost: on 413s too
     return app

@@ -21,8 +21,9 @@ route set. The policies (docs/security.md has them verbatim) name no other origi
   viser's Gaussian-splat sorter wants it, and the console draws no splats. When the page
   is not in the form viser 1.1 builds, the hashes give way to ``'unsafe-inline'``
   scripts, with a warning in the log.
-- ``docs_policy``, for FastAPI's /docs and /redoc, which load Swagger UI and ReDoc
-  from cdn.jsdelivr.net: the one exception to "no other origin", on developer pages.
+- ``docs_policy``, for the API docs at /docs (app.api.docs): Swagger UI from the
+  console's own copy; only its inline styles and ``blob:`` workers go beyond the page
+  policy.
 
 A 500 from the catch-all exception handler leaves through Starlette's
 ServerErrorMiddleware, outside every middleware added to the app: that handler sets
@@ -53,7 +54,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 log = logging.getLogger("cdpr.api")
 
 SCENE_PATHS = frozenset({"/scene/"})
-DOCS_PATHS = frozenset({"/docs", "/docs/oauth2-redirect", "/redoc"})
+DOCS_PATHS = frozenset({"/docs"})
 _HOST = re.compile(r"^[A-Za-z0-9.-]+(:[0-9]{1,5})?$|^\[[0-9A-Fa-f:.]+\](:[0-9]{1,5})?$")
 _COMMON = ("object-src 'none'", "base-uri 'none'", "form-action 'self'", "frame-ancestors 'self'")
 # viser's build: <script data-p="<base88 of zstd(css + js)>" data-ss=.. data-cs=..>bootstrap
@@ -107,15 +108,14 @@ def scene_policy(host: str | None, script_hashes: tuple[str, ...] | None) -> str
 
 
 def docs_policy() -> str:
-    """FastAPI's /docs and /redoc: Swagger UI and ReDoc come from jsdelivr."""
-    cdn = "https://cdn.jsdelivr.net"
+    """The API docs (Swagger UI): served here, started by a script from /static/."""
     return _policy(
         [
             "default-src 'self'",
-            f"script-src 'self' {cdn} 'unsafe-inline'",  # Swagger UI starts from an inline script
-            f"style-src 'self' {cdn} https://fonts.googleapis.com 'unsafe-inline'",
-            "img-src 'self' data: https://fastapi.tiangolo.com",
-            "font-src 'self' https://fonts.gstatic.com",
+            "script-src 'self'",
+            "style-src 'self' 'unsafe-inline'",  # it sets style attributes and <style> tags
+            "img-src 'self' data:",
+            "font-src 'self' data:",
             "connect-src 'self'",
             "worker-src 'self' blob:",
         ]

@@ -42,8 +42,7 @@ VIEWER_MAY_WRITE = {("POST", "/api/v1/estop")}
 NOT_IN_SCHEMA = {
     ("GET", "/openapi.json"): "anyone",
     ("GET", "/docs"): "anyone",
-    ("GET", "/docs/oauth2-redirect"): "anyone",
-    ("GET", "/redoc"): "anyone",
+    ("GET", "/docs/assets/{name}"): "anyone",
     ("GET", "/"): "anyone",  # the sign-in page itself
     ("GET", "/static/{name}"): "anyone",
     ("GET", "/scene/"): "operator",
@@ -61,6 +60,8 @@ HEADERS = {
 def concrete(path: str) -> str:
     if path == "/static/{name}":
         return "/static/console.js"
+    if path == "/docs/assets/{name}":
+        return "/docs/assets/swagger-ui.css"
     return re.sub(r"\{(\w+)\}", lambda m: EXAMPLE_PARAMS[m.group(1)], path)
 
 

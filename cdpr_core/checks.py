@@ -93,8 +93,20 @@ def _sample_checks(plan: Plan) -> list[_Check]:
     return checks
 
 
+def _waypoint_words(plan: Plan, index: int) -> str:
+    label = plan.waypoints[index].label
+    return f"waypoint {index + 1} ({label!r})" if label else f"waypoint {index + 1}"
+
+
 def _where(plan: Plan, segment: int) -> str:
-    return f"segment {segment + 1}" if segment >= 0 else "at the start"
+    """The segment and the waypoints it joins, numbered from 1 as the scene's table shows
+    them, with their labels (``Violation.to_dict`` gives the 0-based indices)."""
+    if segment < 0:
+        return f"at the start, {_waypoint_words(plan, 0)}"
+    return (
+        f"segment {segment + 1}, from {_waypoint_words(plan, segment)} "
+        f"to {_waypoint_words(plan, segment + 1)}"
+    )
 
 
 def _runs(plan: Plan, check: _Check) -> list[Violation]:
@@ -126,7 +138,9 @@ def _runs(plan: Plan, check: _Check) -> list[Violation]:
         segment = int(plan.segment_index[worst])
         side = "above the" if check.bound == "max" else "below the"
         kind = "limit" if check.bound == "max" else "minimum"
-        if check.quantity == "edge_margin":
+        if check.quantity == "edge_margin" and value < 0:
+            what = f"the platform is {-value:.1f} mm outside the frame"
+        elif check.quantity == "edge_margin":
             what = (
                 f"the platform comes within {value:.1f} mm of the frame edge, inside the "
                 f"{check.limit:g} mm margin"
@@ -178,7 +192,7 @@ def _profile_accel(plan: Plan, segment_accel_mm_s2: Array) -> list[Violation]:
                 t_start_s=seg.start_time_s,
                 t_end_s=seg.start_time_s + seg.duration_s,
                 message=(
-                    f"segment {i + 1}: the equal-thirds acceleration 2 v^2 / D = {value:.2f} "
+                    f"{_where(plan, i)}: the equal-thirds acceleration 2 v^2 / D = {value:.2f} "
                     f"mm/s^2 over its {seg.length_mm:.1f} mm is above a_max {limit:g} mm/s^2; "
                     "lower v_max, raise a_max or use the trapezoid"
                 ),

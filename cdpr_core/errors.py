@@ -93,6 +93,9 @@ class Violation:
     def to_dict(self) -> dict[str, Any]:
         return {
             "segment": self.segment,
+            # Segment i joins waypoints i and i + 1 (after merging repeated ones).
+            "from_waypoint": max(self.segment, 0),
+            "to_waypoint": self.segment + 1 if self.segment >= 0 else 0,
             "quantity": self.quantity,
             "value": self.value,
             "limit": self.limit,

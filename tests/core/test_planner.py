@@ -214,8 +214,8 @@ def test_mission_robot_is_used_and_a_different_robot_warns() -> None:
     own = RobotConfig(frame_width_mm=2400.0)
     mission = _mission([(500, 800), (2100, 800)], robot=own.model_dump())
     assert plan_mission(mission).robot == own
-    with pytest.raises(PlanningError, match="margin"):
-        plan_mission(mission, RobotConfig())  # 2100 mm is outside the default frame's margin
+    with pytest.raises(PlanningError, match="100.0 mm outside the frame"):
+        plan_mission(mission, RobotConfig())  # 2100 mm is 100 mm outside the default 2000 mm frame
     plan = plan_mission(mission, RobotConfig(frame_width_mm=2500.0))
     assert plan.warnings == [
         "the mission was saved for a different robot; it was planned for the robot in use"
@@ -231,3 +231,25 @@ def test_summary_is_json_friendly(paper_mission) -> None:
     assert again["n_segments"] == 5 and again["feasible"] is True
     assert set(again["peak_cable_speed_mm_s"]) == {"L2", "L3"}
     assert again["lowest_tension_margin_n"] > 0
+
+
+def test_a_violation_names_the_waypoints_of_its_segment_and_how_far_outside_it_is() -> None:
+    mission = Mission.model_validate(
+        {
+            "name": "test",
+            "waypoints": [
+                {"x_mm": 400, "y_mm": 900, "label": "tube 12"},
+                {"x_mm": 1000, "y_mm": 900},
+                {"x_mm": 2500, "y_mm": 1050, "label": "tube 90"},
+            ],
+            "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+        }
+    )
+    with pytest.raises(PlanningError) as info:
+        plan_mission(mission)
+    edge = next(v for v in info.value.violations if v.quantity == "edge_margin")
+    assert edge.message.startswith("segment 2, from waypoint 2 to waypoint 3 ('tube 90'): ")
+    assert "the platform is 500.0 mm outside the frame" in edge.message
+    assert "within -" not in edge.message
+    fields = edge.to_dict()
+    assert (fields["segment"], fields["from_waypoint"], fields["to_waypoint"]) == (1, 1, 2)

@@ -162,7 +162,7 @@ CASES: dict[str, Case] = {
                **body(waypoint_raw("true"))),
     "N8": Case("POST", PLAN, 422, r"waypoints\.0\.x_mm: Input should be less than or equal "
                r"to 1000000", json={"mission": mission(waypoints=[{"x_mm": 1e308, "y_mm": 1}])}),
-    "N12": Case("POST", PLAN, 422, r"Mission is infeasible.*frame edge",
+    "N12": Case("POST", PLAN, 422, r"Mission is infeasible.*999999.0 mm outside the frame",
                 json={"mission": mission(waypoints=[{"x_mm": -999_999, "y_mm": 999_999}])}),
     "N9": Case("GET", "/api/v1/runs?limit=1e3", 422, r"limit: Input should be a valid integer"),
     "N10": Case("GET", "/api/v1/plans/x/samples?rate_hz=NaN", 422,

@@ -6,6 +6,7 @@
     │                           drive not enabled and homed, invalid transition)
     ├── PreconditionError  412/428: If-Match missing or stale
     ├── ForbiddenError     403: the token's role may not do this
+    ├── KeyReusedError     422: an Idempotency-Key sent again with a different request
     └── WorkerStoppedError 503: the planning worker process died mid-plan (try again)
 
 Engine errors (cdpr_core.CdprError) map to 422 in the one exception handler.
@@ -51,3 +52,8 @@ class ForbiddenError(AppError):
 class WorkerStoppedError(AppError):
     status = 503
     title = "Service unavailable"
+
+
+class KeyReusedError(AppError):
+    status = 422
+    title = "Idempotency-Key reused for a different request"

@@ -12,7 +12,7 @@ import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
-from app.errors import AppError
+from app.errors import AppError, KeyReusedError
 
 MAX_KEY_LENGTH = 200
 
@@ -50,9 +50,9 @@ class IdempotencyStore:
         if row is None:
             return None
         if row[0] != fingerprint:
-            raise AppError(
-                "this Idempotency-Key was used for a different request; use a new key",
-                status_override=422,
+            raise KeyReusedError(
+                "this Idempotency-Key was used for a different request (another plan or "
+                "move_to_start); a new request needs a new key",
                 field="Idempotency-Key",
             )
         return str(row[1])

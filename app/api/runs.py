@@ -49,6 +49,7 @@ def create_run(
             existing = store.find(key, fingerprint)
             if existing is not None:
                 response.headers["Location"] = f"/api/v1/runs/{existing}"
+                response.headers["Idempotent-Replayed"] = "true"  # the run of the first try
                 return _out(services.dispatcher.get_run(existing))
         plan = services.plans.get(body.plan_id)
         run = services.dispatcher.dispatch(plan, move_to_start=body.move_to_start)

@@ -35,29 +35,35 @@ def drive_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
     return _telemetry(services)
 
 
-@router.post("/drive/enable", summary="Power the winches (switch on, enable operation)",
+# The drive's commands go through the dispatcher: it refuses enable and home during a run
+# and serialises every command with a dispatch and with its loop.
+@router.post("/drive/enable",
+             summary="Power the winches (switch on, enable operation); refused during a run",
              responses=ERRORS)  # fmt: skip
 def enable(services: ServicesDep, _: Operator) -> dict[str, Any]:
-    services.drive.enable()
+    services.dispatcher.enable()
     return _telemetry(services)
 
 
-@router.post("/drive/disable", summary="Remove power (brakes hold)", responses=ERRORS)
+@router.post("/drive/disable",
+             summary="Remove power (brakes hold); during a run, abort it and disable at rest",
+             responses=ERRORS)  # fmt: skip
 def disable(services: ServicesDep, _: Operator) -> dict[str, Any]:
-    services.drive.disable()
+    services.dispatcher.disable()
     return _telemetry(services)
 
 
-@router.post("/drive/home", summary="Set the measured lengths to the home pose's",
+@router.post("/drive/home",
+             summary="Set the measured lengths to the home pose's; refused during a run",
              responses=ERRORS)  # fmt: skip
 def home(services: ServicesDep, _: Operator) -> dict[str, Any]:
-    services.drive.home()
+    services.dispatcher.home()
     return _telemetry(services)
 
 
 @router.post("/drive/reset", summary="Fault reset (then enable and home again)", responses=ERRORS)
 def reset(services: ServicesDep, _: Operator) -> dict[str, Any]:
-    services.drive.fault_reset()
+    services.dispatcher.fault_reset()
     return _telemetry(services)
 
 

@@ -117,7 +117,8 @@ class DriveTrace:
     sensors read them); position_mm (k, 2) from the sensors, NaN where they meet no pose;
     drive_position_mm (k, 2) from L2, L3; reference_position_mm (k, 2) where the setpoints
     put it (NaN where they meet no pose); tension_n (k, 2); following_error_mm (k, 2).
-    ``events`` are the drive's events since the previous sync, oldest first.
+    ``events`` are the drive's events since the previous sync (or ``take_events``), oldest
+    first.
     """
 
     cycle: NDArray[np.int64]
@@ -183,3 +184,7 @@ class Drive(Protocol):
 
     def sync(self, cycles: int) -> DriveTrace:
         """Let ``cycles`` control cycles pass; what was measured in them."""
+
+    def take_events(self) -> list[DriveEvent]:
+        """The events the next ``sync`` would return, oldest first, handed out now instead
+        (so a dispatcher can tell the events before a run from those of the run)."""

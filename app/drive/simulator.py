@@ -330,6 +330,11 @@ class SimulatedDrive:
     def injected_faults(self) -> tuple[str, ...]:
         return tuple(sorted(str(k) for k in self._active | set(self._schedule)))
 
+    def take_events(self) -> list[DriveEvent]:
+        with self._lock:
+            events, self._events = self._events, []
+            return events
+
     # --- time --------------------------------------------------------------------------
 
     def sync(self, cycles: int) -> DriveTrace:

@@ -9,6 +9,25 @@ ticks to the wall clock; with ``clock="simulated"`` it runs them as fast as the 
 
 Commands (pause, resume, abort, emergency stop) take effect at once on the drive; the loop
 notices their consequences. Every public method is safe to call from any thread.
+
+The drive's own commands go through the dispatcher too, under its lock, so none can slip in
+between a dispatch and the run's start. While it holds a run (queued, running, paused, or
+ended and still coming to rest) ``enable`` and ``home`` are refused in words: homing
+redefines the position the run follows, and enabling would undo the run's own stop.
+``disable`` is accepted at any moment, since it is a way to stop: during a run it ends the
+run as an abort does (along the path at the maximum deceleration, then disabled at rest).
+``fault_reset`` is accepted at any moment: it only leaves fault, which moves nothing.
+
+Drive events belong to the run during which they happened: those the drive reported before
+the run was queued (an enable, a home) are logged, not recorded in the run.
+
+Cadence (``cadence()``, in the snapshot), counted while a run is active: ``run_ticks``;
+``buffer_underrun_cycles``, the cycles the drive ran with its setpoint buffer dry;
+``max_tick_lag_s``, the worst lateness of a realtime tick behind its wall-clock slot; and,
+realtime only, ``wall_clock_underrun_ticks`` and ``wall_clock_starved_s``: the feeds that
+came later than the setpoints the previous feed had buffered, and the time by which, summed.
+The simulator waits for the loop, so its buffer never runs dry; a drive running on wall
+time would have run dry for ``wall_clock_starved_s`` (see ``app/runs/wall_clock.py``).
 """
 
 from __future__ import annotations
@@ -18,23 +37,26 @@ import math
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from app.drive.protocol import Drive, DriveTelemetry, DriveTrace
+from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.errors import ConflictError
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
 from app.runs.store import RunStore
+from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig
 
 log = logging.getLogger("cdpr.dispatcher")
 Clock = Literal["realtime", "simulated"]
 R = RunState
+DISABLED_DURING_RUN = "drive disabled by the operator during the run"
 
 
 @dataclass
@@ -99,6 +121,8 @@ class Dispatcher:
         settle_mm: float = 0.05,
         settle_timeout_s: float = 1.0,
         stall_timeout_s: float = 1.0,
+        release_wait_s: float = 1.0,
+        wall_clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if clock not in ("realtime", "simulated"):
             raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
@@ -117,6 +141,11 @@ class Dispatcher:
         # A backstop for setpoints the drive never runs (its own stream timeout only runs
         # while a stream is open): a running run with setpoints left ends faulted.
         self.stall_timeout_s = stall_timeout_s
+        # How long enable and home wait for a run that has ended to release the drive
+        # (it is coming to rest) before they are refused; only while the loop runs.
+        self.release_wait_s = release_wait_s
+        self._wall_clock = wall_clock  # for the wall-clock starvation count (realtime)
+        self._starvation = WallClockStarvation()
         self.recovered: list[RunInfo] = []
         self._lock = threading.RLock()
         self._changed = threading.Condition(self._lock)
@@ -222,6 +251,8 @@ class Dispatcher:
                 f"queued plan {plan.plan_id} ({plan.mission.name}){approach_words}",
                 {"state": str(R.QUEUED), "approach_mm": distance if len(pieces) > 1 else 0.0},
             )
+            # What the drive did before now (an enable, a home) is not part of this run.
+            self._log_unowned(self.drive.take_events())
             self._active = run
             self._changed.notify_all()
             return run.info()
@@ -273,6 +304,65 @@ class Dispatcher:
                 else:
                     self._disable_at_rest = True
             self._changed.notify_all()
+
+    # --- the drive's own commands (see the module docstring) -------------------------
+
+    def enable(self) -> None:
+        """Power the winches; ConflictError in words while a run holds the drive."""
+        with self._lock:
+            self._refuse_during_run("enabled", "the run's own stop would be undone")
+            self.drive.enable()
+
+    def home(self) -> None:
+        """Set the measured lengths to the home pose's; ConflictError in words while a run
+        holds the drive."""
+        with self._lock:
+            self._refuse_during_run("homed", "homing redefines the position the run follows")
+            self.drive.home()
+
+    def fault_reset(self) -> None:
+        """Leave fault for switch_on_disabled (moves nothing, so accepted during a run)."""
+        with self._lock:
+            self.drive.fault_reset()
+
+    def disable(self) -> None:
+        """Remove power, at any moment: during a run it ends the run as an abort does, and the
+        drive is disabled once at rest."""
+        with self._lock:
+            run = self._active
+            if run is not None and run.state in ACTIVE_STATES:
+                self._stop_run(run, R.ABORTED, DISABLED_DURING_RUN)
+            elif run is not None:  # ended, still coming to rest: disable, not just release
+                run.closing = "disable"
+                self._record(
+                    run, "command", "drive disable (the run had already ended): once at rest", {}
+                )
+            if self._active is None:  # a queued run ended at once, or there was none
+                self.drive.disable()
+            self._changed.notify_all()
+
+    def _refuse_during_run(self, done: str, why: str) -> None:
+        """ConflictError while a run holds the drive; a run that has ended and is coming to
+        rest is waited for (``release_wait_s``) when the loop runs."""
+        run = self._active
+        if run is not None and run.state not in ACTIVE_STATES and self._thread is not None:
+            deadline = time.monotonic() + self.release_wait_s
+            while self._active is run and (left := deadline - time.monotonic()) > 0:
+                self._changed.wait(left)
+            run = self._active
+        if run is None:
+            return
+        if run.state in ACTIVE_STATES:
+            raise ConflictError(
+                f"run {run.run_id} is {run.state}: the drive cannot be {done} during a run "
+                f"({why}); wait for the run to end, or abort it",
+                run_id=run.run_id,
+            )
+        raise ConflictError(
+            f"run {run.run_id} has ended ({run.state}) but is still bringing the drive to rest: "
+            f"the drive can be {done} once it is at rest",
+            run_id=run.run_id,
+        )
 
     # --- reading ---------------------------------------------------------------------
 
@@ -329,7 +419,13 @@ class Dispatcher:
         """How the loop kept pace during runs (see ``__init__``), with its tick and lookahead:
         a tick later than ``lookahead_s`` would starve a drive that runs on wall time."""
         with self._lock:
-            return {**self._cadence, "tick_s": self.tick_s, "lookahead_s": self.lookahead_s}
+            return {
+                **self._cadence,
+                "wall_clock_underrun_ticks": self._starvation.underrun_ticks,
+                "wall_clock_starved_s": self._starvation.starved_s,
+                "tick_s": self.tick_s,
+                "lookahead_s": self.lookahead_s,
+            }
 
     def wait(self, run_id: str, timeout_s: float = 30.0) -> RunInfo:
         """Block until ``run_id`` has ended and released the drive (for tests and tools)."""
@@ -433,13 +529,17 @@ class Dispatcher:
                     self._cadence["max_tick_lag_s"] = max(self._cadence["max_tick_lag_s"], lag_s)
                     if run.state is R.QUEUED:
                         self._begin(run)
+                    now_s = self._wall_clock()
                     self._feed(run)
+                    if self.clock == "realtime":
+                        self._starvation.fed(now_s, self._open_stream_s(run))
                 elif not (idle_sync or self._disable_at_rest):
                     return
                 cycles = max(1, round(self.tick_s * self.drive.telemetry().control_rate_hz))
             trace = self.drive.sync(cycles)
             with self._lock:
-                self._absorb(trace)
+                # A run dispatched during the sync owns none of it: it was queued after.
+                self._absorb(trace, run if run is self._active else None)
         except Exception as exc:  # keep the loop alive; the run ends with the reason
             if repr(exc) != self._last_error:  # once per distinct error, not 50 times a second
                 log.exception("dispatcher tick failed")
@@ -480,6 +580,14 @@ class Dispatcher:
         if run.resume_pending:
             if not (telemetry.at_rest and telemetry.motion == "hold"):
                 return  # still decelerating from the pause
+            if run.program.exhausted and run.last_offset == run.program.total - 1:
+                # Paused while settling after the last setpoint: nothing is left to stream,
+                # so settle again (a fresh window) instead of waiting for setpoints.
+                run.resume_pending = False
+                run.done_since_s = None
+                run.fed_at_s = telemetry.t_s
+                self._record(run, "info", "resumed at the end: settling on the last setpoint", {})
+                return
             here = np.asarray(telemetry.reference_position_mm)
             try:
                 run.program = run.program.remainder(
@@ -511,11 +619,24 @@ class Dispatcher:
         except ConflictError:
             pass  # the drive changed state under us; _absorb sees it and ends the run
 
-    def _absorb(self, trace: DriveTrace) -> None:
+    def _open_stream_s(self, run: _Run) -> float | None:
+        """The setpoint time buffered in the drive while the run streams, else None."""
+        if run.state is not R.RUNNING or run.resume_pending or run.stream_ended:
+            return None
+        telemetry = self.drive.telemetry()
+        if telemetry.state is not DriveState.OPERATION_ENABLED:
+            return None
+        return telemetry.buffered_setpoints / telemetry.control_rate_hz
+
+    def _log_unowned(self, events: list[DriveEvent]) -> None:
+        for event in events:
+            log.info("drive (no run): %s", event.message)
+
+    def _absorb(self, trace: DriveTrace, run: _Run | None) -> None:
         telemetry = trace.telemetry
-        run = self._active
         if run is None:
-            if self._disable_at_rest and telemetry.at_rest:
+            self._log_unowned(trace.events)
+            if self._disable_at_rest and telemetry.at_rest and self._active is None:
                 self.drive.disable()
                 self._disable_at_rest = False
             return

@@ -517,7 +517,12 @@ class Scene:
         drive = self.services.drive
         if drive is None:
             raise ConflictError("no drive is connected to this console")
-        actions = {"Enable": drive.enable, "Home": drive.home, "Fault reset": drive.fault_reset}
+        dispatcher = self._dispatcher()  # refuses enable and home during a run
+        actions = {
+            "Enable": dispatcher.enable,
+            "Home": dispatcher.home,
+            "Fault reset": dispatcher.fault_reset,
+        }
         if command not in actions:
             raise DraftError(f"unknown drive command '{command}'")
         actions[command]()

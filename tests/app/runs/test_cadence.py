@@ -1,5 +1,6 @@
 """The dispatcher's cadence figures: ticks during runs, cycles run on a dry setpoint buffer,
-and the worst lateness of a realtime tick behind the wall clock."""
+the worst lateness of a realtime tick behind the wall clock, and what a drive running on
+wall time would have run dry."""
 
 from __future__ import annotations
 
@@ -7,8 +8,11 @@ import json
 import time
 from typing import Any
 
+import pytest
+
 from app.drive import SimulatedDrive
 from app.runs import Dispatcher, RunState, RunStore
+from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig
 
 from .conftest import tick_until
@@ -76,3 +80,63 @@ def test_a_late_realtime_tick_is_the_worst_lag(
     assert 0.125 <= cadence["max_tick_lag_s"] < 1.0  # at least 150 ms - 20 ms late
     assert cadence["max_tick_lag_s"] > cadence["lookahead_s"]  # a drive on wall time would starve
     assert cadence["buffer_underrun_cycles"] == 0  # the simulator waits for the loop
+    # ...but a drive on wall time would have: the slow tick came after the buffer ran out.
+    assert cadence["wall_clock_underrun_ticks"] >= 1 and cadence["wall_clock_starved_s"] > 0
+
+
+def test_wall_clock_starvation_counts_a_feed_later_than_the_buffered_setpoints() -> None:
+    watch = WallClockStarvation()
+    watch.fed(0.0, 0.12)
+    watch.fed(0.02, 0.12)  # on time: 0.02 s passed, 0.12 s were buffered
+    assert (watch.underrun_ticks, watch.starved_s) == (0, 0.0)
+    watch.fed(0.30, 0.12)  # 0.28 s after a feed that left 0.12 s: dry for 0.16 s
+    assert watch.underrun_ticks == 1 and watch.starved_s == pytest.approx(0.16)
+    watch.fed(0.32, None)  # the stream ended (or paused): nothing left to starve
+    watch.fed(5.0, 0.12)
+    assert watch.underrun_ticks == 1 and watch.starved_s == pytest.approx(0.16)
+
+
+class _WallClock:
+    """A wall clock the test moves by hand."""
+
+    def __init__(self) -> None:
+        self.now_s = 1000.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+
+def test_a_late_realtime_tick_counts_what_a_wall_clock_drive_would_have_run_dry(
+    drive: SimulatedDrive, store: RunStore, robot: RobotConfig, dwell_plan: Plan
+) -> None:
+    wall = _WallClock()
+    # The loop's thread is not started: the test ticks, and moves the wall clock between.
+    dispatcher = Dispatcher(drive, store, robot, clock="realtime", wall_clock=wall)
+    dispatcher.dispatch(dwell_plan)
+    for _ in range(20):
+        dispatcher.tick()
+        wall.now_s += dispatcher.tick_s  # on time
+    assert dispatcher.cadence()["wall_clock_underrun_ticks"] == 0
+    rate = drive.telemetry().control_rate_hz
+    buffered_s = drive.telemetry().buffered_setpoints / rate
+    fed_s = buffered_s + dispatcher.tick_s  # what the last feed left, before its sync ran
+    wall.now_s += 0.3 - dispatcher.tick_s  # the next tick starts 0.3 s after the last feed
+    dispatcher.tick()
+    cadence = dispatcher.cadence()
+    assert cadence["wall_clock_underrun_ticks"] == 1
+    assert cadence["wall_clock_starved_s"] == pytest.approx(0.3 - fed_s)
+    assert cadence["buffer_underrun_cycles"] == 0  # the simulator waited for the loop
+    json.dumps(dispatcher.snapshot())
+
+
+def test_a_simulated_clock_never_counts_wall_clock_starvation(
+    drive: SimulatedDrive, store: RunStore, robot: RobotConfig, dwell_plan: Plan
+) -> None:
+    wall = _WallClock()
+    dispatcher = Dispatcher(drive, store, robot, clock="simulated", wall_clock=wall)
+    dispatcher.dispatch(dwell_plan)
+    for _ in range(20):
+        dispatcher.tick()
+        wall.now_s += 5.0  # simulated time owes nothing to the wall clock
+    cadence = dispatcher.cadence()
+    assert cadence["wall_clock_underrun_ticks"] == 0 and cadence["wall_clock_starved_s"] == 0.0

@@ -123,6 +123,16 @@ class FakeDispatcher:
     def emergency_stop(self) -> None:
         self.estops += 1
 
+    # The drive's commands: the scene sends them here, so the run rules hold there too.
+    def enable(self) -> None:
+        self.commands.append(("enable", ""))
+
+    def home(self) -> None:
+        self.commands.append(("home", ""))
+
+    def fault_reset(self) -> None:
+        self.commands.append(("fault_reset", ""))
+
     def list_runs(self, limit: int = 50, offset: int = 0) -> list[FakeRun]:
         return [] if self.run is None else [self.run]
 

@@ -135,7 +135,9 @@ def test_run_and_drive_commands_reach_the_services(
     assert [c for c, _ in services.dispatcher.commands] == ["pause", "resume", "abort"]
     for command in ("Enable", "Home", "Fault reset"):
         scene.drive_command(client, command)
-    assert services.drive.calls == ["enable", "home", "fault_reset"]
+    names = [c for c, _ in services.dispatcher.commands]
+    assert names[3:] == ["enable", "home", "fault_reset"]  # through the dispatcher's rules
+    assert services.drive.calls == []
     scene.emergency_stop(client)
     assert services.dispatcher.estops == 1
 

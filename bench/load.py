@@ -16,7 +16,8 @@ no scene, a temporary data and missions folder with copies of ``missions/robot.j
 It reports requests per second and p50/p99 latency per route, errors by status (any non-2xx
 but the expected 409 and 412), frames per second and the largest gap per subscriber, the
 dispatcher's cadence figures (cycles run on a dry setpoint buffer, the worst lateness of a
-loop tick behind the wall clock) and the drive time against the wall time, and the CPU used
+loop tick behind the wall clock, the ticks and time a drive on wall time would have run
+dry) and the drive time against the wall time, and the CPU used
 by the server, by this load generator and by the rest of the machine (they share the cores).
 
 The REST clients speak HTTP/1.1 over one keep-alive connection each, through a minimal
@@ -753,6 +754,15 @@ def print_report(result: dict[str, Any]) -> None:
             f"ms){' ' + sub['error'] if sub['error'] else ''}"
         )
     print(f"\ncadence (dispatcher, since start): {result['cadence']}")
+    cadence, before = result["cadence"], result["cadence_at_load_start"]
+    if "wall_clock_underrun_ticks" in cadence:  # the simulator waits; a real drive would not
+        ticks = cadence["wall_clock_underrun_ticks"] - before.get("wall_clock_underrun_ticks", 0)
+        dry_s = cadence["wall_clock_starved_s"] - before.get("wall_clock_starved_s", 0.0)
+        print(
+            f"a drive on wall time would have run dry: {ticks} tick(s), {dry_s * 1000:.1f} ms "
+            f"in the load's window (since start: {cadence['wall_clock_underrun_ticks']} "
+            f"tick(s), {cadence['wall_clock_starved_s'] * 1000:.1f} ms)"
+        )
     print(f"drive clock: {result['drive_clock']}")
     plans = result["plans"]
     print(

@@ -831,6 +831,7 @@ class Dispatcher:
 
     def _release(self) -> None:
         self._active = None
+        self._starvation.forget()  # the idle time until the next run starves nothing
         self._changed.notify_all()
 
     def _record(

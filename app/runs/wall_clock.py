@@ -30,3 +30,8 @@ class WallClockStarvation:
                 self.starved_s += gap_s
         self._fed_at_s = None if buffered_s is None else now_s
         self._buffered_s = 0.0 if buffered_s is None else buffered_s
+
+    def forget(self) -> None:
+        """The run ended: the next run's first feed starts afresh."""
+        self._fed_at_s = None
+        self._buffered_s = 0.0

@@ -140,3 +140,28 @@ def test_a_simulated_clock_never_counts_wall_clock_starvation(
         wall.now_s += 5.0  # simulated time owes nothing to the wall clock
     cadence = dispatcher.cadence()
     assert cadence["wall_clock_underrun_ticks"] == 0 and cadence["wall_clock_starved_s"] == 0.0
+
+
+def test_the_idle_time_between_two_runs_starves_nothing(
+    drive: SimulatedDrive, store: RunStore, robot: RobotConfig, dwell_plan: Plan
+) -> None:
+    wall = _WallClock()
+    dispatcher = Dispatcher(drive, store, robot, clock="realtime", wall_clock=wall)
+    first = dispatcher.dispatch(dwell_plan)
+    for _ in range(20):
+        dispatcher.tick()
+        wall.now_s += dispatcher.tick_s
+    drive.inject_fault("power_loss")  # ends the run in the tick its stream was still open
+    while dispatcher.current_run() is not None:
+        dispatcher.tick()
+        wall.now_s += dispatcher.tick_s
+    assert dispatcher.get_run(first.run_id).state is R.FAULTED
+    dispatcher.fault_reset()
+    dispatcher.enable()
+    dispatcher.home()
+    wall.now_s += 100.0  # the operator takes a while before the next run
+    dispatcher.dispatch(dwell_plan)
+    for _ in range(20):
+        dispatcher.tick()
+        wall.now_s += dispatcher.tick_s
+    assert dispatcher.cadence()["wall_clock_underrun_ticks"] == 0

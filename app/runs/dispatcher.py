@@ -13,7 +13,8 @@ notices their consequences. Every public method is safe to call from any thread.
 The drive's own commands go through the dispatcher too, under its lock, so none can slip in
 between a dispatch and the run's start. While it holds a run (queued, running, paused, or
 ended and still coming to rest) ``enable`` and ``home`` are refused in words: homing
-redefines the position the run follows, and enabling would undo the run's own stop.
+redefines the position the run follows, and the run owns the drive's state (an enable
+during an abort's quick stop would cut the stop short).
 ``disable`` is accepted at any moment, since it is a way to stop: during a run it ends the
 run as an abort does (along the path at the maximum deceleration, then disabled at rest).
 ``fault_reset`` is accepted at any moment: it only leaves fault, which moves nothing.
@@ -310,7 +311,7 @@ class Dispatcher:
     def enable(self) -> None:
         """Power the winches; ConflictError in words while a run holds the drive."""
         with self._lock:
-            self._refuse_during_run("enabled", "the run's own stop would be undone")
+            self._refuse_during_run("enabled", "the run owns the drive's state")
             self.drive.enable()
 
     def home(self) -> None:
@@ -335,7 +336,7 @@ class Dispatcher:
             elif run is not None:  # ended, still coming to rest: disable, not just release
                 run.closing = "disable"
                 self._record(
-                    run, "command", "drive disable (the run had already ended): once at rest", {}
+                    run, "command", "drive disable (the run had already ended): at rest", {}
                 )
             if self._active is None:  # a queued run ended at once, or there was none
                 self.drive.disable()

@@ -188,3 +188,19 @@ def test_pause_and_resume_while_the_run_settles_at_the_end_complete_it(
     assert done.reason is not None and done.reason.startswith("completed: final position error")
     assert dispatcher.report(run.run_id)["n_captured"] == 3
     dispatcher.stop()
+
+
+def test_disable_while_an_ended_run_comes_to_rest_disables_it_at_rest(
+    dispatcher: Dispatcher, dwell_plan: Plan
+) -> None:
+    run = dispatcher.dispatch(dwell_plan)
+    _on_segment_2(dispatcher, dwell_plan)
+    dispatcher.drive.inject_fault("stalled_feeder")  # the run ends faulted, then releases
+    tick_until(dispatcher, lambda: dispatcher.get_run(run.run_id).state is R.FAULTED)
+    assert dispatcher.current_run() is not None  # still coming to rest
+    dispatcher.disable()
+    tick_until(dispatcher, lambda: _idle(dispatcher))
+    assert dispatcher.drive.state is DriveState.SWITCH_ON_DISABLED
+    messages = [e["message"] for e in dispatcher.events(run.run_id)]
+    assert "drive disable (the run had already ended): at rest" in messages
+    assert messages[-1] == "at rest: drive disabled"

@@ -15,6 +15,8 @@ ERRORS = {code: {"model": Problem} for code in (401, 403, 409, 422)}
 
 def _telemetry(services: Any) -> dict[str, Any]:
     data: dict[str, Any] = services.drive.telemetry().to_dict()
+    # Latched in the dispatcher, not the drive: enable is refused until POST /drive/reset.
+    data["estop_latched_at"] = services.dispatcher.estop_latched_at
     return data
 
 
@@ -61,7 +63,9 @@ def home(services: ServicesDep, _: Operator) -> dict[str, Any]:
     return _telemetry(services)
 
 
-@router.post("/drive/reset", summary="Fault reset (then enable and home again)", responses=ERRORS)
+@router.post("/drive/reset",
+             summary="Acknowledge a latched emergency stop, or reset a fault (then enable)",
+             responses=ERRORS)  # fmt: skip
 def reset(services: ServicesDep, _: Operator) -> dict[str, Any]:
     services.dispatcher.fault_reset()
     return _telemetry(services)

@@ -152,6 +152,9 @@ class Dispatcher:
         self._changed = threading.Condition(self._lock)
         self._active: _Run | None = None
         self._disable_at_rest = False
+        # An emergency stop stays latched until acknowledged (fault_reset): one enable must
+        # not re-arm the drive after it. The time it was pressed, or None.
+        self._estop_latched_at: str | None = None
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
         self._last_error = ""
@@ -211,6 +214,7 @@ class Dispatcher:
                     run_id=run.run_id,
                 )
             self._check_plan(plan)
+            self._refuse_while_latched("dispatch a run")
             telemetry = self.drive.telemetry()
             self._check_drive(telemetry)
             here = telemetry.reference_position_mm
@@ -290,10 +294,14 @@ class Dispatcher:
             return run.info()
 
     def emergency_stop(self) -> None:
-        """Accepted in every state, from every client, with or without a run."""
+        """Accepted in every state, from every client, with or without a run. It latches:
+        enable and dispatch are refused until ``fault_reset`` acknowledges it."""
         with self._lock:
             run = self._active
             self.drive.quick_stop("emergency stop")
+            if self._estop_latched_at is None:
+                self._estop_latched_at = utc_now()
+                log.warning("emergency stop latched")
             if run is not None and run.state in ACTIVE_STATES:
                 self._stop_run(run, R.ABORTED, "emergency stop")
             elif run is not None:
@@ -309,9 +317,11 @@ class Dispatcher:
     # --- the drive's own commands (see the module docstring) -------------------------
 
     def enable(self) -> None:
-        """Power the winches; ConflictError in words while a run holds the drive."""
+        """Power the winches; ConflictError in words while a run holds the drive or an
+        emergency stop is latched."""
         with self._lock:
             self._refuse_during_run("enabled", "the run owns the drive's state")
+            self._refuse_while_latched("enable the drive")
             self.drive.enable()
 
     def home(self) -> None:
@@ -322,9 +332,30 @@ class Dispatcher:
             self.drive.home()
 
     def fault_reset(self) -> None:
-        """Leave fault for switch_on_disabled (moves nothing, so accepted during a run)."""
+        """Acknowledge a latched emergency stop, and leave fault for switch_on_disabled
+        (moves nothing, so accepted during a run)."""
         with self._lock:
-            self.drive.fault_reset()
+            latched = self._estop_latched_at is not None
+            if latched:
+                self._estop_latched_at = None
+                log.warning("emergency stop acknowledged")
+            if not latched or self.drive.telemetry().state is DriveState.FAULT:
+                self.drive.fault_reset()
+
+    @property
+    def estop_latched_at(self) -> str | None:
+        """When the emergency stop that is still latched was pressed; None when there is none."""
+        with self._lock:
+            return self._estop_latched_at
+
+    def _refuse_while_latched(self, action: str) -> None:
+        if self._estop_latched_at is not None:
+            raise ConflictError(
+                f"the emergency stop pressed at {self._estop_latched_at} is still latched: "
+                "acknowledge it (POST /api/v1/drive/reset, the page's Acknowledge button, or "
+                f"Fault reset in the scene) before you {action}",
+                estop_latched_at=self._estop_latched_at,
+            )
 
     def disable(self) -> None:
         """Remove power, at any moment: during a run it ends the run as an abort does, and the
@@ -414,6 +445,7 @@ class Dispatcher:
             "progress": None if run is None else run.progress,
             "run": None if run is None else run.to_dict(),
             "cadence": cadence,
+            "estop_latched_at": self._estop_latched_at,
         }
 
     def cadence(self) -> dict[str, Any]:

@@ -156,6 +156,7 @@ def test_pause_resume_and_abort(client: TestClient, settings) -> None:
 
 def test_emergency_stop_is_accepted_from_a_viewer_in_every_state(client: TestClient) -> None:
     assert client.post("/api/v1/estop", headers=VIEWER).status_code == 202  # nothing running
+    assert client.post("/api/v1/drive/reset", headers=OPERATOR).status_code == 200  # acknowledge
     _ready(client)
     run_id = client.post("/api/v1/runs", json={"plan_id": _plan(client)}, headers=OPERATOR).json()[
         "run_id"

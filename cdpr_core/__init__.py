@@ -12,6 +12,7 @@ from cdpr_core.errors import (
     KinematicsError,
     MissionFileError,
     PlanningError,
+    PlanTooLargeError,
     Violation,
 )
 from cdpr_core.jerk_limited import SCurve, s_curve
@@ -26,7 +27,7 @@ from cdpr_core.kinematics import (
     jacobian,
 )
 from cdpr_core.mission import MAX_WAYPOINTS, SCHEMA_VERSION, Mission, ProfileSpec, Waypoint
-from cdpr_core.planner import Plan, Segment, plan_id_for, plan_mission
+from cdpr_core.planner import PLAN_BYTES_PER_SAMPLE, Plan, Segment, plan_id_for, plan_mission
 from cdpr_core.profiles import Profile, Trapezoid, equal_thirds, trapezoid
 from cdpr_core.robot import GRAVITY_MM_S2, RobotConfig
 from cdpr_core.statics import (
@@ -41,6 +42,7 @@ from cdpr_core.topp import TimeOptimalProfile, time_optimal, time_optimal_profil
 __all__ = [
     "GRAVITY_MM_S2",
     "MAX_WAYPOINTS",
+    "PLAN_BYTES_PER_SAMPLE",
     "SCHEMA_VERSION",
     "AmbiguousPoseWarning",
     "CdprError",
@@ -50,6 +52,7 @@ __all__ = [
     "Mission",
     "MissionFileError",
     "Plan",
+    "PlanTooLargeError",
     "PlanningError",
     "Profile",
     "ProfileSpec",

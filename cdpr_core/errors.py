@@ -2,7 +2,8 @@
 
     CdprError                  base of every error the engine raises on purpose
     ├── InputError             bad input: carries the field path and the reason
-    │   └── MissionFileError   a mission or robot file that cannot be read (carries the path)
+    │   ├── MissionFileError   a mission or robot file that cannot be read (carries the path)
+    │   └── PlanTooLargeError  a plan with more samples than may be held (carries both counts)
     ├── KinematicsError        lengths no pose can have (circles that do not meet)
     └── PlanningError          an infeasible mission: carries every Violation found
 
@@ -59,6 +60,30 @@ class MissionFileError(InputError):
 
     def __reduce__(self) -> tuple[Any, ...]:  # rebuilt from its fields, not from its message
         return (type(self), (self.path, self.problems))
+
+
+class PlanTooLargeError(InputError):
+    """A mission whose plan would hold more samples than allowed, refused before planning.
+
+    ``n_samples`` the plan would need (may be infinite); ``max_samples`` allowed.
+    """
+
+    def __init__(
+        self, message: str, field: str = "", *, n_samples: float, max_samples: int
+    ) -> None:
+        self.n_samples = n_samples
+        self.max_samples = max_samples
+        super().__init__(message, field)
+
+    def __reduce__(self) -> tuple[Any, ...]:  # it crosses from the planning worker process
+        reason = self.problems[0].reason
+        return (_rebuild_too_large, (reason, self.field, self.n_samples, self.max_samples))
+
+
+def _rebuild_too_large(
+    message: str, field: str, n_samples: float, max_samples: int
+) -> PlanTooLargeError:
+    return PlanTooLargeError(message, field, n_samples=n_samples, max_samples=max_samples)
 
 
 class KinematicsError(CdprError, ValueError):

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cdpr_core.checks import check_plan
-from cdpr_core.errors import InputError, PlanningError, Violation
+from cdpr_core.errors import InputError, PlanningError, PlanTooLargeError, Violation
 from cdpr_core.jerk_limited import build_s_curve
 from cdpr_core.kinematics import cable_state
 from cdpr_core.mission import Mission, ProfileSpec, Waypoint
@@ -53,6 +53,11 @@ GENERIC_PROFILES: dict[str, ProfileBuilder] = {
 # A plan keeps every sample in memory (about 180 bytes each, several times that while it
 # is planned: 2 M samples peak near 1 GB): about 33 minutes at 1 kHz. Longer is refused.
 MAX_PLAN_SAMPLES = 2_000_000
+
+# Bytes a plan holds per sample: 21 float64 columns (t_s; x, y position, velocity and
+# acceleration; four cable lengths, speeds and accelerations; two tensions) and two int64
+# (segment and waypoint index). A caller that holds plans in memory bounds them with it.
+PLAN_BYTES_PER_SAMPLE = (1 + 3 * 2 + 3 * 4 + 2) * 8 + 2 * 8
 
 # Part of every plan_id: a planner that samples differently makes different ids.
 PLANNER_VERSION = "1"
@@ -230,12 +235,15 @@ def _limited_by(shape: Profile, duration_s: float) -> tuple[str, ...]:
     return tuple(describe(duration_s)) if callable(describe) else ()
 
 
-def _cycles_within_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> tuple[Array, Array]:
+def _cycles_within_budget(
+    move_s: Array, dwell_s: Array, rate_hz: float, max_samples: int | None = None
+) -> tuple[Array, Array]:
     """Control cycles of each move (at least one) and each dwell, as whole-number floats.
 
     Refuses, before anything large is allocated, a plan whose samples cannot be held: a move
     that never ends (limits so small its duration overflows) or a mission over
-    MAX_PLAN_SAMPLES. move_s (K,) nominal segment durations, s; dwell_s (K + 1,) dwells, s.
+    MAX_PLAN_SAMPLES (or the caller's lower ``max_samples``). move_s (K,) nominal segment
+    durations, s; dwell_s (K + 1,) dwells, s.
     """
     never = np.flatnonzero(~np.isfinite(move_s) | (move_s < 0))
     if never.size:
@@ -248,25 +256,43 @@ def _cycles_within_budget(move_s: Array, dwell_s: Array, rate_hz: float) -> tupl
         dwell_cycles = np.ceil(dwell_s * rate_hz - 1e-9)
         move_samples, dwell_samples = float(move_cycles.sum()), float(dwell_cycles.sum())
     n = 1.0 + move_samples + dwell_samples
-    if n > MAX_PLAN_SAMPLES:
+    limit = MAX_PLAN_SAMPLES if max_samples is None else min(MAX_PLAN_SAMPLES, max_samples)
+    if n > limit:
         field, cause = (
             ("profile", "raise the profile's limits")
             if move_samples >= dwell_samples
             else ("waypoints", "shorten the dwells")
         )
-        raise InputError(
-            f"the mission would need {n:.3g} samples ({n / rate_hz:.4g} s at {rate_hz:g} Hz); "
-            f"a plan holds at most {MAX_PLAN_SAMPLES} ({MAX_PLAN_SAMPLES / rate_hz:.0f} s at "
-            f"this rate): {cause}, lower control_rate_hz or split the mission",
+        raise PlanTooLargeError(
+            f"the mission would need {n:,.0f} samples (about {_megabytes(n)}, "
+            f"{n / rate_hz:,.0f} s at {rate_hz:g} Hz); a plan holds at most {limit:,} samples "
+            f"here (about {_megabytes(limit)}, {limit / rate_hz:,.0f} s at this rate): {cause}, "
+            "lower control_rate_hz or split the mission",
             field,
+            n_samples=n,
+            max_samples=limit,
         )
     return move_cycles, dwell_cycles
 
 
+def _megabytes(n_samples: float) -> str:
+    if not np.isfinite(n_samples):
+        return "unbounded memory"
+    megabytes = n_samples * PLAN_BYTES_PER_SAMPLE / 1e6
+    return f"{megabytes:,.0f} MB" if megabytes >= 10 else f"{megabytes:.1f} MB"
+
+
 def plan_mission(
-    mission: Mission, robot: RobotConfig | None = None, *, raise_on_violation: bool = True
+    mission: Mission,
+    robot: RobotConfig | None = None,
+    *,
+    raise_on_violation: bool = True,
+    max_samples: int | None = None,
 ) -> Plan:
     """Sample and check ``mission`` on ``robot`` (default: the mission's, else the default).
+
+    ``max_samples`` lowers MAX_PLAN_SAMPLES: a longer plan is refused (PlanTooLargeError)
+    before its arrays are allocated.
 
     Raises PlanningError with every violation when the mission is infeasible
     (the error carries the plan); with ``raise_on_violation=False`` the plan
@@ -301,7 +327,7 @@ def plan_mission(
         shapes = generic(profile, robot, points[:-1], points[1:])
         nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
         cruise = accel = np.ones_like(length)
-    move_cycles, dwell_cycles_f = _cycles_within_budget(nominal_s, dwell, rate)
+    move_cycles, dwell_cycles_f = _cycles_within_budget(nominal_s, dwell, rate, max_samples)
     cycles = move_cycles.astype(np.int64)
     stretch = nominal_s / (cycles / rate)
     cruise, accel, duration = cruise * stretch, accel * stretch**2, cycles / rate

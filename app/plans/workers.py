@@ -3,7 +3,13 @@
 A plan is 15..40 ms of numpy work in many small steps, each holding the GIL. In the
 console's own process that delays every request and the realtime dispatcher loop
 (measured in docs/load.md). A worker process plans instead; the console only sends the
-mission, waits without the GIL and unpickles the arrays (about a millisecond).
+mission, waits without the GIL and reads the arrays back (app/plans/handover.py).
+
+Each worker is a process of its own with a pipe, supervised here rather than by a
+ProcessPoolExecutor: the console waits on the pipe and on the process's sentinel at once,
+so a worker that dies at any moment (killed, out of memory) fails its plan in words at
+once, and a worker found dead between plans is just replaced. A pool that lost a worker
+mid-reply used to wait for the rest of the reply forever.
 
 Workers are spawned, not forked: the console runs threads (dispatcher, scene) that a
 fork would copy mid-flight. They start on the first plan, so an app that never plans
@@ -13,27 +19,37 @@ never pays for one.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import itertools
 import multiprocessing
 import os
+import queue
+import shutil
 import signal
 import threading
 import time
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import ThreadPoolExecutor
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any
 
 import anyio.to_thread
 
 from app.errors import WorkerStoppedError
-from cdpr_core import Mission, Plan, RobotConfig, plan_mission
+from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
+from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
 
-_robot: RobotConfig | None = None  # the worker process's robot, set once by _start_worker
 _PARENT_POLL_S = 0.5
+_STOP_GRACE_S = 1.0  # close(): how long a worker may take to stop before it is killed
+_STOPPED = (
+    "the planning worker process stopped while planning this mission (killed, or out of "
+    "memory); a new one starts with the next request: try again"
+)
 
 
-def _start_worker(robot: RobotConfig) -> None:
-    global _robot
-    _robot = robot
+def _start_worker() -> None:
     tune_allocator()  # the worker allocates the multi-MB arrays now
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the console, which stops us
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
@@ -42,87 +58,246 @@ def _start_worker(robot: RobotConfig) -> None:
 def _exit_with_parent(parent_pid: int) -> None:
     """End this worker when the console dies without shutting it down (SIGKILL, OOM).
 
-    The worker holds both ends of its task pipe, so it never sees end-of-file there, and
-    a parent-death signal would fire when the request thread that started it exits.
+    The pipe's end-of-file says so too, but only once the worker reads it, after the plan
+    it is busy with; and a parent-death signal would fire when the request thread that
+    started it exits.
     """
     while os.getppid() == parent_pid:
         time.sleep(_PARENT_POLL_S)
     os._exit(0)
 
 
-def _plan_in_worker(mission: Mission) -> Plan:
-    return plan_mission(mission, _robot)
+def _serve(conn: Connection, robot: RobotConfig, folder: Path) -> None:
+    """The worker's loop: (job, mission, max_samples, hold_s) in, "taken" and then a short reply
+    out, until None."""
+    _start_worker()
+    while True:
+        try:
+            request = conn.recv()
+        except EOFError:  # the console closed its end: it has gone
+            return
+        if request is None:
+            return
+        job, mission, max_samples, hold_s = request
+        try:
+            conn.send(("taken", None))  # from here a death is this mission's failure
+        except (OSError, EOFError):
+            return
+        reply = _answer(folder / f"{job}.plan", mission, robot, max_samples, hold_s)
+        try:
+            conn.send(reply)
+        except (OSError, EOFError):
+            return
+        except Exception as exc:  # an error that does not pickle: say what it was
+            conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+
+
+def _answer(
+    path: Path, mission: Mission, robot: RobotConfig, max_samples: int | None, hold_s: float
+) -> tuple[str, Any]:
+    try:
+        plan, kind = plan_mission(mission, robot, max_samples=max_samples), "plan"
+    except PlanningError as exc:
+        if exc.plan is None:
+            return "error", exc
+        plan, kind = exc.plan, "infeasible"
+    except Exception as exc:  # noqa: BLE001  (re-raised in the console, as in-process)
+        return "error", exc
+    try:
+        write_plan(plan, path)
+    except OSError as exc:  # a full temp folder, say: the console reports it in words
+        path.unlink(missing_ok=True)
+        return "unsent", f"{exc.strerror or exc} ({path.parent})"
+    if hold_s:  # test hook: a window in which the file exists and no reply has gone
+        time.sleep(hold_s)
+    return kind, None
+
+
+class _Worker:
+    """One worker process and its pipe, (re)started when needed; used by one thread."""
+
+    def __init__(self, owner: PlanWorkers) -> None:
+        self._owner = owner
+        self.process: BaseProcess | None = None
+        self._conn: Connection | None = None
+
+    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
+        job = self._owner.next_job()
+        path = self._owner.folder() / f"{job}.plan"
+        try:
+            kind, value = self._ask((job, mission, max_samples, self._owner.hold_result_s))
+            if kind == "error":
+                raise value
+            if kind == "unsent":
+                raise WorkerStoppedError(
+                    f"the planning worker could not hand the plan over: {value}; free space "
+                    "there or set TMPDIR to a larger folder, then try again"
+                )
+            try:
+                plan = read_plan(path)
+            except HandoverError as exc:
+                raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
+            if kind == "infeasible":
+                raise PlanningError(list(plan.violations), plan)
+            return plan
+        finally:
+            path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
+
+    def _ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
+        for _ in range(2):
+            conn, process = self._running()
+            if self._send(conn, request) and self._next(conn, process) == ("taken", None):
+                reply = self._next(conn, process)
+                if reply is None:  # it died with the mission: this mission's failure
+                    self.stop(grace_s=0)
+                    raise WorkerStoppedError(_STOPPED)
+                return reply
+            # It died before it took the mission (killed while idle, say): nothing of
+            # this mission was lost, so its successor plans it without an error.
+            self.stop(grace_s=0)
+        raise WorkerStoppedError(_STOPPED)
+
+    @staticmethod
+    def _send(conn: Connection, request: tuple[Any, ...]) -> bool:
+        try:
+            conn.send(request)
+        except (OSError, EOFError):
+            return False
+        return True
+
+    @staticmethod
+    def _next(conn: Connection, process: BaseProcess) -> tuple[str, Any] | None:
+        """The worker's next message, or None once it has died without one."""
+        ready = wait([conn, process.sentinel])
+        if conn in ready or conn.poll():  # a message wins over a death right after it
+            try:
+                message: tuple[str, Any] = conn.recv()
+                return message
+            except (EOFError, OSError):
+                pass
+        return None
+
+    def _running(self) -> tuple[Connection, BaseProcess]:
+        if self.process is not None and not self.process.is_alive():
+            self.stop(grace_s=0)  # died between plans: reaped here, not left a zombie
+        if self.process is None or self._conn is None:
+            context = multiprocessing.get_context("spawn")
+            ours, theirs = context.Pipe()
+            process = context.Process(
+                target=_serve,
+                args=(
+                    theirs,
+                    self._owner.robot,
+                    self._owner.folder(),
+                ),
+                name="cdpr-plan-worker",
+                daemon=True,
+            )
+            process.start()
+            theirs.close()  # only the worker holds that end: its death is our end-of-file
+            self.process, self._conn = process, ours
+        return self._conn, self.process
+
+    def stop(self, grace_s: float = _STOP_GRACE_S) -> None:
+        """Stop the process: asked, then terminated, then killed; always reaped."""
+        process, conn, self.process, self._conn = self.process, self._conn, None, None
+        if process is None:
+            return
+        if conn is not None and grace_s > 0:
+            with contextlib.suppress(OSError, EOFError):
+                conn.send(None)
+        process.join(grace_s)
+        if process.is_alive():
+            process.terminate()
+            process.join(_STOP_GRACE_S)
+        if process.is_alive():
+            process.kill()
+            process.join(_STOP_GRACE_S)
+        if conn is not None:
+            conn.close()
 
 
 class PlanWorkers:
-    """Plans missions on ``robot`` in ``workers`` processes (0: in the calling thread)."""
+    """Plans missions on ``robot`` in ``workers`` processes (0: in the calling thread).
 
-    def __init__(self, robot: RobotConfig, workers: int = 1) -> None:
+    ``hold_result_s`` is a test hook, read at each plan: the worker waits that long between
+    writing the result file and replying, so that a test can kill it at that moment.
+    """
+
+    def __init__(self, robot: RobotConfig, workers: int = 1, *, hold_result_s: float = 0.0) -> None:
         self.robot = robot
         self.workers = workers
-        self._executor: Executor | None = None
+        self.hold_result_s = hold_result_s
         self._lock = threading.Lock()
+        self._all = [_Worker(self) for _ in range(workers)]
+        self._idle: queue.LifoQueue[_Worker] = queue.LifoQueue()
+        for worker in self._all:
+            self._idle.put(worker)
+        self._folder: Path | None = None
+        self._waiters: ThreadPoolExecutor | None = None
+        self._jobs = itertools.count()
 
-    def plan(self, mission: Mission) -> Plan:
-        """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible."""
+    def plan(self, mission: Mission, max_samples: int | None = None) -> Plan:
+        """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible,
+        PlanTooLargeError over ``max_samples``, WorkerStoppedError if the worker died."""
         if self.workers == 0:
-            return plan_mission(mission, self.robot)
-        executor, future = self._submit_once_more_if_broken(mission)
+            return plan_mission(mission, self.robot, max_samples=max_samples)
+        worker = self._idle.get()
         try:
-            return future.result()
-        except BrokenProcessPool as exc:
-            raise self._stopped(executor) from exc
+            return worker.plan(mission, max_samples)
+        finally:
+            self._idle.put(worker)
 
-    async def plan_async(self, mission: Mission) -> Plan:
-        """``plan`` for the event loop: waits for the worker without holding a thread."""
+    async def plan_async(self, mission: Mission, max_samples: int | None = None) -> Plan:
+        """``plan`` for the event loop: no request thread waits for the worker.
+
+        The wait happens on one of this pool's own threads (one per worker; later missions
+        queue without a thread), not on the few that run request handlers.
+        """
         if self.workers == 0:
-            return await anyio.to_thread.run_sync(plan_mission, mission, self.robot)
-        executor, future = self._submit_once_more_if_broken(mission)
-        try:
-            return await asyncio.wrap_future(future)
-        except BrokenProcessPool as exc:
-            raise self._stopped(executor) from exc
+            return await anyio.to_thread.run_sync(
+                lambda: plan_mission(mission, self.robot, max_samples=max_samples)
+            )
+        return await asyncio.wrap_future(self._waiting().submit(self.plan, mission, max_samples))
 
     def close(self) -> None:
+        """Stop every worker within a few seconds, busy or not, and remove the result files.
+
+        A plan in progress fails in words (WorkerStoppedError); a later plan starts afresh.
+        """
         with self._lock:
-            executor, self._executor = self._executor, None
-        if executor is not None:
-            executor.shutdown(wait=True, cancel_futures=True)
+            waiters, self._waiters = self._waiters, None
+            folder, self._folder = self._folder, None
+        idle: list[_Worker] = []
+        while True:
+            try:
+                idle.append(self._idle.get_nowait())
+            except queue.Empty:
+                break
+        for worker in self._all:
+            if worker in idle:
+                worker.stop()
+            elif worker.process is not None:  # busy: its waiting thread reaps it
+                worker.process.kill()
+        for worker in idle:
+            self._idle.put(worker)
+        if waiters is not None:
+            waiters.shutdown(wait=False, cancel_futures=True)
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
 
-    def _submit_once_more_if_broken(self, mission: Mission) -> tuple[Executor, Future[Plan]]:
-        try:
-            return self._submit(mission)
-        except BrokenProcessPool:  # a worker died between plans: this mission was not lost
-            return self._submit(mission)
-
-    def _stopped(self, executor: Executor) -> WorkerStoppedError:
-        self._discard(executor)
-        return WorkerStoppedError(
-            "the planning worker process stopped while planning this mission (killed, "
-            "or out of memory); a new one starts with the next request: try again"
-        )
-
-    def _submit(self, mission: Mission) -> tuple[Executor, Future[Plan]]:
-        executor = self._running()
-        try:
-            return executor, executor.submit(_plan_in_worker, mission)
-        except BrokenProcessPool:
-            self._discard(executor)  # the next submission starts a fresh worker
-            raise
-
-    def _running(self) -> Executor:
+    def folder(self) -> Path:
+        """Where workers leave results; made on the first plan (again after close)."""
         with self._lock:
-            if self._executor is None:
-                self._executor = ProcessPoolExecutor(
-                    max_workers=self.workers,
-                    mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_start_worker,
-                    initargs=(self.robot,),
-                )
-            return self._executor
+            if self._folder is None or not self._folder.is_dir():
+                self._folder = result_folder()
+            return self._folder
 
-    def _discard(self, broken: Executor) -> None:
+    def next_job(self) -> str:
+        return f"job{next(self._jobs)}"
+
+    def _waiting(self) -> ThreadPoolExecutor:
         with self._lock:
-            if self._executor is broken:
-                self._executor = None
-        broken.shutdown(wait=False, cancel_futures=True)
+            if self._waiters is None:
+                self._waiters = ThreadPoolExecutor(self.workers, thread_name_prefix="plan-wait")
+            return self._waiters

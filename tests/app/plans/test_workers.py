@@ -78,47 +78,137 @@ def test_bad_input_raises_in_words_from_the_worker(workers: PlanWorkers) -> None
     assert there.value.field == here.value.field
 
 
-def test_a_killed_worker_fails_its_plan_in_words_and_the_next_plan_works() -> None:
+def grid(n_waypoints: int) -> Mission:
+    """A raster of short moves without dwells: about 540 samples per waypoint."""
+    return Mission.model_validate(
+        {
+            "name": "worker raster",
+            "waypoints": [
+                {"x_mm": 300 + (i % 50) * 20.0, "y_mm": 300 + (i // 50) * 10.0, "dwell_s": 0}
+                for i in range(n_waypoints)
+            ],
+            "profile": {"kind": "trapezoid", "v_max_mm_s": 200.0, "a_max_mm_s2": 400.0},
+        }
+    )
+
+
+def cpu_ticks(pid: int) -> int:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # utime + stime
+
+
+class Attempt:
+    """``pool.plan(mission)`` on a thread of its own; ``outcome`` the plan or the error."""
+
+    def __init__(self, pool: PlanWorkers, mission: Mission) -> None:
+        self.outcome: object = None
+        self._thread = threading.Thread(target=self._run, args=(pool, mission))
+        self._thread.start()
+
+    def _run(self, pool: PlanWorkers, mission: Mission) -> None:
+        try:
+            self.outcome = pool.plan(mission)
+        except BaseException as exc:  # noqa: BLE001  (checked by the test)
+            self.outcome = exc
+
+    def result(self) -> object:
+        self._thread.join(timeout=60)  # a guard against a hang, not a speed figure
+        assert not self._thread.is_alive(), "the plan was never answered"
+        return self.outcome
+
+
+def wait_for(condition: object, what: str) -> None:
+    import time
+
+    deadline = time.monotonic() + 60
+    while not condition():  # type: ignore[operator]
+        assert time.monotonic() < deadline, f"never saw {what}"
+        time.sleep(0.005)
+
+
+def assert_stopped_in_words(outcome: object) -> None:
+    assert isinstance(outcome, WorkerStoppedError), outcome
+    assert outcome.status == 503
+    assert "stopped while planning this mission" in outcome.detail
+    assert "try again" in outcome.detail
+
+
+def test_a_worker_killed_while_planning_fails_its_plan_in_words_and_the_next_plan_works() -> None:
     pool = PlanWorkers(ROBOT, workers=1)
     try:
         (worker,) = started_worker(pool)
-        long_walk = mission([(300 + (i % 2) * 1400, 300 + i * 10) for i in range(120)])
-        failure: list[BaseException] = []
-
-        def plan_long() -> None:
-            try:
-                pool.plan(long_walk)
-            except BaseException as exc:  # noqa: BLE001  (checked below)
-                failure.append(exc)
-
-        planner = threading.Thread(target=plan_long)
-        planner.start()
+        idle_ticks = cpu_ticks(worker.pid or 0)
+        attempt = Attempt(pool, grid(1500))  # about a second of planning
+        # Half a second of CPU after the mission arrived: the worker has taken it and plans.
+        wait_for(lambda: cpu_ticks(worker.pid or 0) > idle_ticks + 50, "the worker planning")
         os.kill(worker.pid or 0, signal.SIGKILL)
-        planner.join(timeout=30)
-        assert len(failure) == 1 and isinstance(failure[0], WorkerStoppedError)
-        assert failure[0].status == 503
-        assert "try again" in failure[0].detail
+        assert_stopped_in_words(attempt.result())
         assert pool.plan(PAPER).duration_s == pytest.approx(38.658, abs=1e-3)
+        assert worker not in multiprocessing.active_children()  # reaped, not a zombie
     finally:
         pool.close()
+
+
+def test_a_worker_killed_while_handing_over_a_big_plan_fails_it_and_leaves_no_file() -> None:
+    # The worker holds its reply for a minute once its result file exists; the kill comes
+    # while that file is being written or just after: either way before the reply.
+    pool = PlanWorkers(ROBOT, workers=1)
+    try:
+        (worker,) = started_worker(pool)
+        folder = pool.folder()
+        pool.hold_result_s = 60.0
+        attempt = Attempt(pool, grid(1000))  # about 100 MB of arrays
+        wait_for(lambda: any(folder.glob("*.plan")), "the result file")
+        os.kill(worker.pid or 0, signal.SIGKILL)
+        assert_stopped_in_words(attempt.result())
+        assert list(folder.iterdir()) == [], "the dead worker's result file was left behind"
+        pool.hold_result_s = 0.0  # the next worker replies at once
+        big = pool.plan(grid(1000))
+        assert big.t_s.size > 500_000
+        np.testing.assert_array_equal(
+            big.cable_length_mm, plan_mission(grid(1000), ROBOT).cable_length_mm
+        )
+        assert list(folder.iterdir()) == []  # read, then removed
+    finally:
+        pool.close()
+    assert not folder.exists()
 
 
 def test_a_worker_that_died_between_plans_is_replaced_without_an_error() -> None:
     pool = PlanWorkers(ROBOT, workers=1)
     try:
-        (worker,) = started_worker(pool)
-        os.kill(worker.pid or 0, signal.SIGKILL)
-        worker.join(timeout=10)
-        # The pool notices the death at once or at the next submission; either way the
-        # next mission is planned, by a new worker (or, at worst, refused in words).
-        try:
-            plan = pool.plan(PAPER)
-        except WorkerStoppedError:
-            plan = pool.plan(PAPER)
-        assert plan.duration_s == pytest.approx(38.658, abs=1e-3)
-        assert worker not in multiprocessing.active_children()
+        for _ in range(6):  # the issue saw a 503 in 2 of 6 trials
+            (worker,) = started_worker(pool)
+            os.kill(worker.pid or 0, signal.SIGKILL)
+            assert pool.plan(PAPER).duration_s == pytest.approx(38.658, abs=1e-3)
+            assert worker not in multiprocessing.active_children()
+            pool.close()
     finally:
         pool.close()
+
+
+def test_a_worker_killed_before_it_reads_the_mission_is_replaced_without_an_error() -> None:
+    pool = PlanWorkers(ROBOT, workers=1)
+    try:
+        (worker,) = started_worker(pool)
+        os.kill(worker.pid or 0, signal.SIGKILL)  # not reaped yet: it may still look alive
+        assert pool.plan(grid(20)).t_s.size > 1000
+    finally:
+        pool.close()
+
+
+def test_close_stops_a_busy_worker_and_fails_its_plan_in_words() -> None:
+    pool = PlanWorkers(ROBOT, workers=1)
+    (worker,) = started_worker(pool)
+    pool.hold_result_s = 60.0
+    attempt = Attempt(pool, grid(50))
+    wait_for(lambda: any(pool.folder().glob("*.plan")), "the result file")
+    closer = threading.Thread(target=pool.close)
+    closer.start()
+    closer.join(timeout=30)  # a guard against a hang, not a speed figure
+    assert not closer.is_alive(), "close() hung on a busy worker"
+    assert_stopped_in_words(attempt.result())
+    assert worker not in multiprocessing.active_children()
 
 
 def test_the_service_plans_a_mission_once_and_keeps_it() -> None:

@@ -52,7 +52,10 @@ def build_services(settings: Settings) -> Services:
         tokens=tokens,
         missions=MissionStore(settings.missions_dir),
         plans=PlanService(
-            robot, settings.plan_cache_size, PlanWorkers(robot, settings.plan_workers)
+            robot,
+            settings.plan_cache_size,
+            PlanWorkers(robot, settings.plan_workers),
+            cache_bytes=settings.plan_cache_bytes,
         ),
         runs=runs,
         drive=drive,

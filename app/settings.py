@@ -50,6 +50,26 @@ class Settings(BaseSettings):
         description="Threads that run blocking request handlers. Few: each competes with the "
         "realtime dispatcher loop for the interpreter (docs/load.md)",
     )
+    # Memory and storage bounds (docs/storage.md).
+    plan_cache_bytes: int = Field(
+        500_000_000,
+        ge=10_000_000,
+        description="Bytes of plan arrays kept for GET and dispatch (about 184 bytes a sample); "
+        "a mission whose plan alone would need more is refused in words. The default holds one "
+        "plan of the longest mission allowed (2 M samples, 368 MB)",
+    )
+    telemetry_full_rate_days: float = Field(
+        30.0,
+        gt=0,
+        description="Days a finished run keeps its full-rate telemetry; after that only a "
+        "decimated copy (events and captures are never pruned)",
+    )
+    telemetry_decimated_hz: float = Field(
+        1.0, gt=0, le=50, description="Rate of the decimated telemetry kept after that, Hz"
+    )
+    telemetry_prune_every_s: float = Field(
+        3600.0, gt=0, description="Seconds between pruning passes (one runs at start)"
+    )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
 
     @property

@@ -279,7 +279,7 @@ def _megabytes(n_samples: float) -> str:
     if not np.isfinite(n_samples):
         return "unbounded memory"
     megabytes = n_samples * PLAN_BYTES_PER_SAMPLE / 1e6
-    return f"{megabytes:,.0f} MB" if megabytes >= 10 else f"{megabytes:.1f} MB"
+    return f"{megabytes:,.0f} MB" if megabytes >= 9.95 else f"{megabytes:.1f} MB"
 
 
 def plan_mission(

@@ -1,8 +1,11 @@
 """Plans by content hash: the plan the operator previewed is the plan the drive runs.
 
 Plans are kept in a small LRU cache keyed by ``plan_id`` (the hash of mission
-and robot). An evicted plan can be planned again from its mission and gives
-the same id and arrays, because planning is deterministic.
+and robot), bounded by a count and by the bytes of the plans' arrays: seven requests of
+183 bytes each once planned 2.6 GB into a cache bounded by count alone. A mission whose
+plan alone would exceed the bytes is refused before it is planned. An evicted plan can be
+planned again from its mission and gives the same id and arrays, because planning is
+deterministic.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import numpy as np
 
 from app.errors import AppError, NotFoundError
 from app.plans.workers import PlanWorkers
-from cdpr_core import Mission, Plan, RobotConfig, plan_id_for
+from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, RobotConfig, plan_id_for
 
 SAMPLE_COLUMNS = (
     "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
@@ -28,12 +31,21 @@ class PlanService:
     """Plans missions on the installation's robot and remembers the last few plans."""
 
     def __init__(
-        self, robot: RobotConfig, cache_size: int = 16, workers: PlanWorkers | None = None
+        self,
+        robot: RobotConfig,
+        cache_size: int = 16,
+        workers: PlanWorkers | None = None,
+        cache_bytes: int = 500_000_000,
     ) -> None:
         self.robot = robot
         self.workers = workers or PlanWorkers(robot, workers=0)
         self._cache: OrderedDict[str, Plan] = OrderedDict()
         self._size = cache_size
+        self.max_bytes = cache_bytes
+        self.cached_bytes = 0
+        # The longest plan that fits the cache alone; the planner refuses longer ones
+        # before it allocates their arrays.
+        self.max_samples = max(1, cache_bytes // PLAN_BYTES_PER_SAMPLE)
         self._lock = threading.Lock()
 
     def plan(self, mission: Mission) -> Plan:
@@ -41,7 +53,7 @@ class PlanService:
         cached = self._cached(mission)
         if cached is not None:
             return cached
-        plan = self.workers.plan(mission)
+        plan = self.workers.plan(mission, self.max_samples)
         self.remember(plan)
         return plan
 
@@ -50,7 +62,7 @@ class PlanService:
         cached = self._cached(mission)
         if cached is not None:
             return cached
-        plan = await self.workers.plan_async(mission)
+        plan = await self.workers.plan_async(mission, self.max_samples)
         self.remember(plan)
         return plan
 
@@ -58,11 +70,20 @@ class PlanService:
         self.workers.close()
 
     def remember(self, plan: Plan) -> None:
+        """Keep ``plan``, evicting the least recently used until count and bytes fit. The
+        newest plan is always kept, even alone over the bytes (the planner refuses to make
+        such a plan, but a caller may hand one in), so that its dispatch finds it."""
         with self._lock:
+            old = self._cache.pop(plan.plan_id, None)
+            if old is not None:
+                self.cached_bytes -= plan_nbytes(old)
             self._cache[plan.plan_id] = plan
-            self._cache.move_to_end(plan.plan_id)
-            while len(self._cache) > self._size:
-                self._cache.popitem(last=False)
+            self.cached_bytes += plan_nbytes(plan)
+            while len(self._cache) > 1 and (
+                len(self._cache) > self._size or self.cached_bytes > self.max_bytes
+            ):
+                _, evicted = self._cache.popitem(last=False)
+                self.cached_bytes -= plan_nbytes(evicted)
 
     def _cached(self, mission: Mission) -> Plan | None:
         # Planning is deterministic: the same mission on the same robot is the same plan.
@@ -80,9 +101,15 @@ class PlanService:
         if plan is None:
             raise NotFoundError(
                 f"no plan with id '{plan_id}' is held (plans are kept for the last "
-                f"{self._size} missions planned): POST /api/v1/plans to plan it again"
+                f"{self._size} missions planned, {self.max_bytes / 1e6:,.0f} MB at most): "
+                "POST /api/v1/plans to plan it again"
             )
         return plan
+
+
+def plan_nbytes(plan: Plan) -> int:
+    """Bytes of the plan's arrays: what holding it costs, about 184 bytes a sample."""
+    return sum(v.nbytes for v in vars(plan).values() if isinstance(v, np.ndarray))
 
 
 def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
+from app.runs.store import Retention
 from app.services import Services
 from app.settings import Settings
 from cdpr_core import RobotConfig
@@ -44,7 +45,14 @@ def build_services(settings: Settings) -> Services:
     robot = RobotConfig.load(settings.robot_path)
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    runs = RunStore(settings.database_path)
+    runs = RunStore(
+        settings.database_path,
+        Retention(
+            full_rate_s=settings.telemetry_full_rate_days * 86_400,
+            decimated_hz=settings.telemetry_decimated_hz,
+            every_s=settings.telemetry_prune_every_s,
+        ),
+    )
     drive = SimulatedDrive(robot)
     return Services(
         settings=settings,

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Header, Path, Query, Response, status
 from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.schemas import IDEMPOTENCY_KEY_PATTERN, Problem, RunCreate, RunList, RunOut
 from app.idempotency import IdempotencyStore
+from app.runs.store import TELEMETRY_PAGE_DEFAULT, TELEMETRY_PAGE_MAX
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
@@ -107,7 +108,32 @@ def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str,
     return report
 
 
-@router.get("/{run_id}/telemetry", summary="Measured samples of the run, decimated to ~50 Hz",
+@router.get("/{run_id}/telemetry",
+            summary="Measured samples of the run (about 50 Hz; decimated once old), by pages",
             responses=ERRORS)  # fmt: skip
-def run_telemetry(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
-    return {"run_id": run_id, "samples": services.dispatcher.telemetry(run_id)}
+def run_telemetry(
+    run_id: RunIdPath,
+    services: ServicesDep,
+    _: Viewer,
+    limit: Annotated[
+        int,
+        Query(
+            ge=1,
+            le=TELEMETRY_PAGE_MAX,
+            description=f"Rows in this page, at most {TELEMETRY_PAGE_MAX:,} (a 10-minute run "
+            "at 50 Hz has 30,000)",
+        ),
+    ] = TELEMETRY_PAGE_DEFAULT,
+    cursor: Annotated[
+        str | None,
+        Query(max_length=18, description="next_cursor of the previous page; none: the first"),
+    ] = None,
+) -> dict[str, Any]:
+    rows, next_cursor = services.runs.telemetry_page(run_id, limit, cursor)
+    decimation = services.runs.decimated(run_id)
+    return {
+        "run_id": run_id,
+        "samples": rows,
+        "next_cursor": next_cursor,  # None: this was the last page
+        "decimated_hz": None if decimation is None else decimation.rate_hz,
+    }

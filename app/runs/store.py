@@ -23,10 +23,11 @@ import os
 import sqlite3
 import threading
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.errors import NotFoundError
+from app.errors import AppError, NotFoundError
 from app.json_safe import json_safe
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 
@@ -82,6 +83,13 @@ CREATE TABLE IF NOT EXISTS run_telemetry (
     following_error_l3_mm REAL
 );
 CREATE INDEX IF NOT EXISTS run_telemetry_by_run ON run_telemetry (run_id, t_s);
+CREATE TABLE IF NOT EXISTS telemetry_decimated (
+    run_id TEXT PRIMARY KEY REFERENCES runs (run_id),
+    at TEXT NOT NULL,
+    rate_hz REAL NOT NULL,
+    rows_before INTEGER NOT NULL,
+    rows_after INTEGER NOT NULL
+);
 """
 
 TELEMETRY_COLUMNS = (
@@ -130,6 +138,31 @@ def sqlite_target(url_or_path: str | os.PathLike[str]) -> str:
     return rest[1:]
 
 
+# Telemetry pages: a 10-minute run at 50 Hz is 30,000 rows (16 MB of JSON) in one answer.
+TELEMETRY_PAGE_DEFAULT = 5_000
+TELEMETRY_PAGE_MAX = 10_000
+
+
+@dataclass(frozen=True)
+class Retention:
+    """How long a finished run keeps full-rate telemetry, the rate kept after, and how
+    often that is checked (app/runs/retention.py)."""
+
+    full_rate_s: float
+    decimated_hz: float
+    every_s: float
+
+
+@dataclass(frozen=True)
+class Decimation:
+    """What one pruning pass did to one run's telemetry."""
+
+    run_id: str
+    rate_hz: float
+    rows_before: int
+    rows_after: int
+
+
 def _dumps(value: Any) -> str:
     return json.dumps(json_safe(value), separators=(",", ":"), allow_nan=False)
 
@@ -137,7 +170,9 @@ def _dumps(value: Any) -> str:
 class RunStore:
     """Runs, their events and telemetry, in one SQL database (see the module docstring)."""
 
-    def __init__(self, url_or_path: str | os.PathLike[str]) -> None:
+    def __init__(
+        self, url_or_path: str | os.PathLike[str], retention: Retention | None = None
+    ) -> None:
         target = sqlite_target(url_or_path)
         if target != ":memory:":
             Path(target).parent.mkdir(parents=True, exist_ok=True)
@@ -159,8 +194,16 @@ class RunStore:
             if self._db.execute("SELECT COUNT(*) FROM schema_info").fetchone()[0] == 0:
                 self._db.execute("INSERT INTO schema_info VALUES (?)", (SCHEMA_VERSION,))
             self._db.commit()
+        self._pruner: Any = None
+        if retention is not None:
+            from app.runs.retention import TelemetryPruner  # it drives this class
+
+            self._pruner = TelemetryPruner(self, retention)
+            self._pruner.start()
 
     def close(self) -> None:
+        if self._pruner is not None:
+            self._pruner.stop()
         with self._pool_lock:
             self._closed = True
             for reader in self._readers:
@@ -289,6 +332,91 @@ class RunStore:
                 )
             self._db.commit()
 
+    def decimate_telemetry(self, ended_before: str, rate_hz: float) -> list[Decimation]:
+        """Replace the full-rate telemetry of runs that ended before ``ended_before`` (ISO
+        8601 UTC, as ``utc_now``) by a decimated copy, once per run, and say what was done.
+
+        Kept: per 1 / rate_hz of run time its first row and the row farthest off the planned
+        path (so a report's worst path error stays what it was), and the run's last row.
+        One transaction per run; nothing at all while a run is active, since the realtime
+        loop writes its telemetry under the lock a long delete holds. Runs, events (state
+        changes, faults, captures) are never touched.
+        """
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be above 0, not {rate_hz}")
+        active = [str(state) for state in ACTIVE_STATES]
+        done: list[Decimation] = []
+        while True:
+            with self._lock:
+                if self._db.execute(
+                    f"SELECT 1 FROM runs WHERE state IN ({', '.join('?' * len(active))})", active
+                ).fetchone():
+                    return done  # a run is on: the next pass does the rest
+                row = self._db.execute(
+                    "SELECT run_id FROM runs WHERE ended_at IS NOT NULL AND ended_at < ? AND "
+                    "run_id NOT IN (SELECT run_id FROM telemetry_decimated) "
+                    "ORDER BY ended_at LIMIT 1",
+                    (ended_before,),
+                ).fetchone()
+                if row is None:
+                    return done
+                done.append(self._decimate_run(row["run_id"], rate_hz))
+
+    def _decimate_run(self, run_id: str, rate_hz: float) -> Decimation:
+        """Under the writer lock: one run's rows, in one transaction."""
+        db = self._db
+        before = db.execute(
+            "SELECT COUNT(*) FROM run_telemetry WHERE run_id = ?", (run_id,)
+        ).fetchone()[0]
+        bucket = "CAST(t_s * :hz AS INTEGER)"  # whole periods of run time (t_s >= 0)
+        off_path = (
+            "(x_mm - target_x_mm) * (x_mm - target_x_mm) + "
+            "(y_mm - target_y_mm) * (y_mm - target_y_mm)"
+        )
+        # SQLite: a bare column next to MAX() comes from the row that has the maximum.
+        keep = (
+            f"SELECT MIN(rowid) FROM run_telemetry WHERE run_id = :run GROUP BY {bucket} "
+            f"UNION SELECT rowid FROM (SELECT rowid, MAX({off_path}) FROM run_telemetry "
+            "WHERE run_id = :run AND phase = 'mission' AND x_mm IS NOT NULL "
+            f"AND target_x_mm IS NOT NULL GROUP BY {bucket}) "
+            "UNION SELECT MAX(rowid) FROM run_telemetry WHERE run_id = :run"
+        )
+        try:
+            db.execute(
+                f"DELETE FROM run_telemetry WHERE run_id = :run AND rowid NOT IN ({keep})",
+                {"run": run_id, "hz": rate_hz},
+            )
+            after = db.execute(
+                "SELECT COUNT(*) FROM run_telemetry WHERE run_id = ?", (run_id,)
+            ).fetchone()[0]
+            db.execute(
+                "INSERT INTO telemetry_decimated (run_id, at, rate_hz, rows_before, rows_after) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (run_id, utc_now(), rate_hz, before, after),
+            )
+            db.commit()
+        except BaseException:
+            db.rollback()
+            raise
+        return Decimation(run_id, rate_hz, before, after)
+
+    def has_active_run(self) -> bool:
+        active = [str(state) for state in ACTIVE_STATES]
+        with self._reading() as db:
+            query = f"SELECT 1 FROM runs WHERE state IN ({', '.join('?' * len(active))})"
+            return db.execute(query, active).fetchone() is not None
+
+    def decimated(self, run_id: str) -> Decimation | None:
+        """How the run's telemetry was decimated, or None while it is at full rate."""
+        with self._reading() as db:
+            row = db.execute(
+                "SELECT rate_hz, rows_before, rows_after FROM telemetry_decimated WHERE run_id = ?",
+                (run_id,),
+            ).fetchone()
+        if row is None:
+            return None
+        return Decimation(run_id, row["rate_hz"], row["rows_before"], row["rows_after"])
+
     def mark_interrupted(self) -> list[RunInfo]:
         """Runs left active by a process that died: interrupted, with their last position."""
         with self._lock:
@@ -400,6 +528,32 @@ class RunStore:
             for row in rows
         ]
 
+    def telemetry_page(
+        self, run_id: str, limit: int = TELEMETRY_PAGE_DEFAULT, cursor: str | None = None
+    ) -> tuple[list[dict[str, Any]], str | None]:
+        """Up to ``limit`` rows after ``cursor`` (oldest first) and the cursor of the next page,
+        None after the last. A cursor is opaque to callers: the row id of a page's last row."""
+        self.get_run(run_id)
+        after = _row_after(cursor)
+        if not 1 <= limit <= TELEMETRY_PAGE_MAX:
+            raise AppError(
+                f"limit must be from 1 to {TELEMETRY_PAGE_MAX:,} rows, not {limit:,}",
+                status_override=422,
+                field="limit",
+            )
+        query = (
+            f"SELECT rowid AS row_id, {', '.join(TELEMETRY_COLUMNS)} FROM run_telemetry "
+            "WHERE run_id = ? AND rowid > ? ORDER BY rowid LIMIT ?"
+        )
+        with self._reading() as db:
+            rows = [dict(row) for row in db.execute(query, (run_id, after, limit + 1))]
+        more = len(rows) > limit
+        rows = rows[:limit]
+        next_cursor = str(rows[-1]["row_id"]) if more else None
+        for row in rows:
+            del row["row_id"]
+        return rows, next_cursor
+
     def telemetry(self, run_id: str, limit: int | None = None) -> list[dict[str, Any]]:
         """The run's decimated telemetry, oldest first (the first ``limit`` rows if given)."""
         self.get_run(run_id)
@@ -412,6 +566,18 @@ class RunStore:
         with self._reading() as db:
             rows = db.execute(query, params).fetchall()
         return [dict(row) for row in rows]
+
+
+def _row_after(cursor: str | None) -> int:
+    if cursor is None:
+        return 0
+    if not cursor.isdigit() or len(cursor) > 18:
+        raise AppError(
+            "cursor must be the next_cursor of a previous page, as given",
+            status_override=422,
+            field="cursor",
+        )
+    return int(cursor)
 
 
 def _info(row: sqlite3.Row) -> RunInfo:

@@ -126,7 +126,7 @@ def run_telemetry(
     ] = TELEMETRY_PAGE_DEFAULT,
     cursor: Annotated[
         str | None,
-        Query(max_length=18, description="next_cursor of the previous page; none: the first"),
+        Query(max_length=64, description="next_cursor of the previous page; none: the first"),
     ] = None,
 ) -> dict[str, Any]:
     rows, next_cursor = services.runs.telemetry_page(run_id, limit, cursor)

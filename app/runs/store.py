@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import sqlite3
 import threading
@@ -531,10 +532,11 @@ class RunStore:
     def telemetry_page(
         self, run_id: str, limit: int = TELEMETRY_PAGE_DEFAULT, cursor: str | None = None
     ) -> tuple[list[dict[str, Any]], str | None]:
-        """Up to ``limit`` rows after ``cursor`` (oldest first) and the cursor of the next page,
-        None after the last. A cursor is opaque to callers: the row id of a page's last row."""
+        """Up to ``limit`` rows after ``cursor``, oldest first, and the cursor of the next
+        page (None after the last). A cursor is opaque to callers: the run time and row id
+        of a page's last row, which walk the (run_id, t_s) index without a sort."""
         self.get_run(run_id)
-        after = _row_after(cursor)
+        after_t_s, after_row = _after(cursor)
         if not 1 <= limit <= TELEMETRY_PAGE_MAX:
             raise AppError(
                 f"limit must be from 1 to {TELEMETRY_PAGE_MAX:,} rows, not {limit:,}",
@@ -543,13 +545,13 @@ class RunStore:
             )
         query = (
             f"SELECT rowid AS row_id, {', '.join(TELEMETRY_COLUMNS)} FROM run_telemetry "
-            "WHERE run_id = ? AND rowid > ? ORDER BY rowid LIMIT ?"
+            "WHERE run_id = ? AND (t_s, rowid) > (?, ?) ORDER BY t_s, rowid LIMIT ?"
         )
         with self._reading() as db:
-            rows = [dict(row) for row in db.execute(query, (run_id, after, limit + 1))]
+            rows = [dict(r) for r in db.execute(query, (run_id, after_t_s, after_row, limit + 1))]
         more = len(rows) > limit
         rows = rows[:limit]
-        next_cursor = str(rows[-1]["row_id"]) if more else None
+        next_cursor = f"{rows[-1]['t_s']!r}~{rows[-1]['row_id']}" if more else None
         for row in rows:
             del row["row_id"]
         return rows, next_cursor
@@ -568,16 +570,22 @@ class RunStore:
         return [dict(row) for row in rows]
 
 
-def _row_after(cursor: str | None) -> int:
+def _after(cursor: str | None) -> tuple[float, int]:
+    """(t_s, rowid) a page starts after; the first page starts before every row."""
     if cursor is None:
-        return 0
-    if not cursor.isdigit() or len(cursor) > 18:
+        return -math.inf, 0
+    t_s, _, row = cursor.partition("~")
+    try:
+        after = float(t_s), int(row)
+    except ValueError:
+        after = (math.nan, 0)
+    if not math.isfinite(after[0]):
         raise AppError(
             "cursor must be the next_cursor of a previous page, as given",
             status_override=422,
             field="cursor",
         )
-    return int(cursor)
+    return after
 
 
 def _info(row: sqlite3.Row) -> RunInfo:

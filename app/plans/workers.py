@@ -67,9 +67,9 @@ def _exit_with_parent(parent_pid: int) -> None:
     os._exit(0)
 
 
-def _serve(conn: Connection, robot: RobotConfig, folder: Path) -> None:
-    """The worker's loop: (job, mission, max_samples, hold_s) in, "taken" and then a short reply
-    out, until None."""
+def _serve(conn: Connection, robot: RobotConfig) -> None:
+    """The worker's loop: (result path, mission, max_samples, hold_s) in, "taken" and then a
+    short reply out, until None. The console names the path, so it knows what to delete."""
     _start_worker()
     while True:
         try:
@@ -78,12 +78,12 @@ def _serve(conn: Connection, robot: RobotConfig, folder: Path) -> None:
             return
         if request is None:
             return
-        job, mission, max_samples, hold_s = request
+        path, mission, max_samples, hold_s = request
         try:
             conn.send(("taken", None))  # from here a death is this mission's failure
         except (OSError, EOFError):
             return
-        reply = _answer(folder / f"{job}.plan", mission, robot, max_samples, hold_s)
+        reply = _answer(Path(path), mission, robot, max_samples, hold_s)
         try:
             conn.send(reply)
         except (OSError, EOFError):
@@ -122,10 +122,9 @@ class _Worker:
         self._conn: Connection | None = None
 
     def plan(self, mission: Mission, max_samples: int | None) -> Plan:
-        job = self._owner.next_job()
-        path = self._owner.folder() / f"{job}.plan"
+        path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
-            kind, value = self._ask((job, mission, max_samples, self._owner.hold_result_s))
+            kind, value = self._ask((str(path), mission, max_samples, self._owner.hold_result_s))
             if kind == "error":
                 raise value
             if kind == "unsent":
@@ -185,11 +184,7 @@ class _Worker:
             ours, theirs = context.Pipe()
             process = context.Process(
                 target=_serve,
-                args=(
-                    theirs,
-                    self._owner.robot,
-                    self._owner.folder(),
-                ),
+                args=(theirs, self._owner.robot),
                 name="cdpr-plan-worker",
                 daemon=True,
             )

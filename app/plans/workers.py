@@ -272,8 +272,8 @@ class PlanWorkers:
         for worker in self._all:
             if worker in idle:
                 worker.stop()
-            elif worker.process is not None:  # busy: its waiting thread reaps it
-                worker.process.kill()
+            elif (busy := worker.process) is not None:  # its waiting thread reaps it
+                busy.kill()
         for worker in idle:
             self._idle.put(worker)
         if waiters is not None:

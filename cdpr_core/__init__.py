@@ -1,7 +1,8 @@
 """cdpr_core: the pure-numpy engine of the cable-robot inspection console.
 
-Kinematics, cable tensions, speed profiles, the mission planner and the
-mission file format of the planar four-cable robot of Hong & Tan (2020).
+Kinematics, cable tensions, speed profiles, the mission planner, the mission
+file format of the planar four-cable robot of Hong & Tan (2020), and the
+plant's addressing: walls, tube numbers, elevations and the frame's station.
 Lengths in mm, times in s, masses in kg, forces in N.
 """
 
@@ -27,6 +28,19 @@ from cdpr_core.kinematics import (
 )
 from cdpr_core.mission import MAX_WAYPOINTS, SCHEMA_VERSION, Mission, ProfileSpec, Waypoint
 from cdpr_core.planner import Plan, Segment, plan_id_for, plan_mission
+from cdpr_core.plant import (
+    NUMBERINGS,
+    PLANT_SCHEMA_VERSION,
+    Plant,
+    Station,
+    Wall,
+    WallPoint,
+    check_station,
+    describe_point,
+    frame_to_wall,
+    station_problems,
+    wall_to_frame_mm,
+)
 from cdpr_core.profiles import Profile, Trapezoid, equal_thirds, trapezoid
 from cdpr_core.robot import GRAVITY_MM_S2, RobotConfig
 from cdpr_core.statics import (
@@ -36,11 +50,20 @@ from cdpr_core.statics import (
     tension_margin_n,
     workspace_map,
 )
+from cdpr_core.stations import (
+    StationProposal,
+    feasible_in_frame,
+    propose_stations,
+    reach_problem,
+    stations_reaching,
+)
 from cdpr_core.topp import TimeOptimalProfile, time_optimal, time_optimal_profiles
 
 __all__ = [
     "GRAVITY_MM_S2",
     "MAX_WAYPOINTS",
+    "NUMBERINGS",
+    "PLANT_SCHEMA_VERSION",
     "SCHEMA_VERSION",
     "AmbiguousPoseWarning",
     "CdprError",
@@ -51,32 +74,46 @@ __all__ = [
     "MissionFileError",
     "Plan",
     "PlanningError",
+    "Plant",
     "Profile",
     "ProfileSpec",
     "RobotConfig",
     "SCurve",
     "Segment",
+    "Station",
+    "StationProposal",
     "TimeOptimalProfile",
     "Trapezoid",
     "Violation",
+    "Wall",
+    "WallPoint",
     "Waypoint",
     "WorkspaceMap",
     "cable_accels_mm_s2",
     "cable_lengths_mm",
     "cable_speeds_mm_s",
     "cable_unit_vectors",
+    "check_station",
+    "describe_point",
     "driven_tensions_n",
     "equal_thirds",
+    "feasible_in_frame",
     "forward_kinematics",
     "forward_kinematics_all",
+    "frame_to_wall",
     "jacobian",
     "plan_id_for",
     "plan_mission",
     "pose_problems",
+    "propose_stations",
+    "reach_problem",
     "s_curve",
+    "station_problems",
+    "stations_reaching",
     "tension_margin_n",
     "time_optimal",
     "time_optimal_profiles",
     "trapezoid",
+    "wall_to_frame_mm",
     "workspace_map",
 ]

@@ -39,7 +39,7 @@ PLANT_SCHEMA_VERSION = 1
 NUMBERINGS = ("left_to_right", "right_to_left")
 # A kilometre: a plant coordinate beyond it is a typo, not a place.
 MAX_PLANT_MM = 1_000_000.0
-# Sums of a few hundred pitches carry rounding far below this; a real misfit is millimetres.
+# Rounding of sums of pitches and of station offsets is far below this; a real misfit is mm.
 _FIT_TOLERANCE_MM = 1e-6
 
 _STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
@@ -197,8 +197,8 @@ class Wall(BaseModel):
 
     def check_elevation(self, elevation_mm: Array, field: str = "elevation_mm") -> None:
         """Refuse elevations off the wall, naming the first one in metres."""
-        low = elevation_mm < self.elevation_bottom_mm
-        high = elevation_mm > self.elevation_top_mm
+        low = elevation_mm < self.elevation_bottom_mm - _FIT_TOLERANCE_MM
+        high = elevation_mm > self.elevation_top_mm + _FIT_TOLERANCE_MM
         if low.any() or high.any():
             value = float(elevation_mm[low | high].flat[0])
             raise InputError(
@@ -510,11 +510,13 @@ def frame_to_wall(plant: Plant, x_mm: ArrayLike, y_mm: ArrayLike) -> WallPoint:
     neighbour = index + np.where(across >= 0, 1, -1) * int(step)
     neighbour = np.where((neighbour >= 0) & (neighbour < wall.tube_count), neighbour, index)
     fin = np.sort(np.stack([index, neighbour], axis=-1), axis=-1) + wall.first_tube_number
+    # A point given on the wall's edge comes back within rounding of it: still on the wall.
+    tol = _FIT_TOLERANCE_MM
     on_wall = (
-        (u >= 0)
-        & (u <= wall.width_mm)
-        & (elevation >= wall.elevation_bottom_mm)
-        & (elevation <= wall.elevation_top_mm)
+        (u >= -tol)
+        & (u <= wall.width_mm + tol)
+        & (elevation >= wall.elevation_bottom_mm - tol)
+        & (elevation <= wall.elevation_top_mm + tol)
     )
     return WallPoint(
         wall=wall.name,

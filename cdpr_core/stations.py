@@ -315,31 +315,46 @@ def propose_stations(
     order = np.lexsort((elevation, u))
     stations: list[Station] = []
     here = np.array([plant.station.frame_origin_u_mm, plant.station.frame_origin_elevation_mm])
-    keep_here = plant.station.wall == target.name
+    here_fits = (
+        plant.station.wall == target.name and u_lo <= here[0] <= u_hi and e_lo <= here[1] <= e_hi
+    )
     stride = max(1, int(np.ceil(len(reach.centres_mm) * count / _CANDIDATE_PAIRS)))
     while open_.any():
         anchor = order[open_[order]][0]
         # Whole millimetres, for the operator; membership is tested after the rounding.
         candidates = np.round(defects[anchor] - reach.centres_mm[::stride])
-        if keep_here:
-            candidates = np.vstack([here, candidates])  # first: it wins a tie
-        on_wall = (
+        candidates = candidates[
             (candidates[:, 0] >= u_lo)
             & (candidates[:, 0] <= u_hi)
             & (candidates[:, 1] >= e_lo)
             & (candidates[:, 1] <= e_hi)
-        )
-        candidates = candidates[on_wall]
+        ]
         # Only defects within a frame's size of the anchor can share its station.
         near = np.abs(defects - defects[anchor]) <= (robot.frame_width_mm, robot.frame_height_mm)
         pending = np.flatnonzero(open_ & near.all(axis=1))
         covers = _in_reach(reach, defects[pending][None, :, :] - candidates[:, None, :])
-        takes_anchor = covers[:, np.searchsorted(pending, anchor)]
+        here_first = here_fits
+        if here_first:
+            # The current station first, tested exactly: not moving the frame is worth more
+            # than the map's resolution, and it wins a tie.
+            candidates = np.vstack([here, candidates])
+            covers = np.vstack([feasible_in_frame(robot, defects[pending] - here), covers])
+        at = np.searchsorted(pending, anchor)
+        takes_anchor = covers[:, at]
+        if not takes_anchor.any():
+            # The map's inner cells miss the thin corners of the feasible area: there, try
+            # the origins that reach the anchor exactly, and test the others exactly too.
+            candidates = stations_reaching(robot, target, *defects[anchor])
+            rel = defects[pending][None, :, :] - candidates[:, None, :]
+            covers = feasible_in_frame(robot, rel.reshape(-1, 2)).reshape(rel.shape[:2])
+            takes_anchor = covers[:, at]
+            here_first = False
         chosen = None
         if takes_anchor.any():
             score = np.where(takes_anchor, covers.sum(axis=1), -1)
-            best = int(np.flatnonzero(score == score.max())[0]) if keep_here else None
-            if best is None or not np.array_equal(candidates[best], here):
+            if here_first and score[0] == score.max():
+                best = 0
+            else:
                 best = int(np.lexsort((candidates[:, 0], score))[-1])
             origin = candidates[best]
             members = pending[covers[best]]

@@ -402,6 +402,7 @@ def check_station(plant: Plant, robot: RobotConfig, station: Station | None = No
 
 
 def as_tube_numbers(tube: ArrayLike, field: str) -> IntArray:
+    """Tube numbers as int64 (any shape); integral floats pass, anything else is refused."""
     arr = np.asarray(tube)
     if arr.dtype.kind in "iu":
         return arr.astype(np.int64)
@@ -415,6 +416,7 @@ def as_tube_numbers(tube: ArrayLike, field: str) -> IntArray:
 
 
 def as_finite(value: ArrayLike, field: str) -> Array:
+    """A float64 array of ``value``; NaN, infinity or non-numbers raise InputError."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -425,6 +427,7 @@ def as_finite(value: ArrayLike, field: str) -> Array:
 
 
 def broadcast_named(**arrays: NDArray[Any]) -> list[NDArray[Any]]:
+    """np.broadcast_arrays, with a failure in words naming the arrays and their shapes."""
     try:
         return list(np.broadcast_arrays(*arrays.values()))
     except ValueError as exc:

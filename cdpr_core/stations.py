@@ -85,7 +85,7 @@ def stations_reaching(
     return kept
 
 
-def _target_words(wall: Wall, tube: int, elevation_mm: float, across_mm: float) -> str:
+def _target_words(tube: int, elevation_mm: float, across_mm: float) -> str:
     side = f" {across_mm:+.0f} mm across" if abs(across_mm) >= 0.5 else ""
     return f"tube {tube}{side} at {elevation_words(elevation_mm)}"
 
@@ -117,12 +117,16 @@ def reach_problem(
     An unknown wall, a tube off the wall or an elevation off the wall raise InputError.
     """
     target = plant.wall(wall)
-    u = float(target.tube_axis_u_mm(np.int64(as_tube_numbers(tube, "tube")))) + float(
-        as_finite(across_mm, "across_mm")
-    )
+    values = (("tube", tube), ("elevation_mm", elevation_mm), ("across_mm", across_mm))
+    for name, value in values:
+        if np.ndim(value) != 0:
+            raise InputError(f"one target at a time: got shape {np.shape(value)}", field=name)
+    number = int(as_tube_numbers(tube, "tube"))
+    across = float(as_finite(across_mm, "across_mm"))
+    u = float(target.tube_axis_u_mm(number)) + across
     elevation = float(as_finite(elevation_mm, "elevation_mm"))
     target.check_elevation(np.array(elevation))
-    what = _target_words(target, int(tube), elevation, float(across_mm))
+    what = _target_words(number, elevation, across)
     station = plant.station
     here = np.array([station.frame_origin_u_mm, station.frame_origin_elevation_mm])
     candidates = stations_reaching(robot, target, u, elevation)

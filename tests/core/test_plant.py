@@ -392,6 +392,11 @@ def test_moving_the_station_is_validated_like_a_file(plant: Plant) -> None:
             r"tube 118 is not on the left wall: its tubes are numbered 1\.\.117",
         ),
         (
+            lambda p: reach_problem(p, ROBOT, "rear", [80, 81], 32_000),
+            "tube",
+            r"one target at a time: got shape \(2,\)",
+        ),
+        (
             lambda p: propose_stations(p, ROBOT, "rear", [80, 900], [32_000, 33_000]),
             "tubes",
             r"tube 900 is not on the rear wall",

@@ -173,13 +173,15 @@ class _ReachMap:
 
     ``inner`` (ny, nx): cells whose centre and eight neighbours are feasible (membership
     by cell is then safe for any point in the cell); ``centres_mm`` (K, 2): those cells'
-    centres; ``differences`` (2 ny + 1, 2 nx + 1): offsets between two points that one
+    centres; ``depth`` (ny, nx): how many cells deep inside the feasible area a cell lies
+    (0 outside it); ``differences`` (2 ny + 1, 2 nx + 1): offsets between two points that one
     frame position can both reach, generously (a feasible map grown by a cell, the offsets
     grown by another), so that a pair it calls incompatible truly is.
     """
 
     cell_mm: tuple[float, float]
     inner: NDArray[np.bool_]
+    depth: NDArray[np.int64]
     centres_mm: Array
     differences: NDArray[np.bool_]
 
@@ -204,6 +206,11 @@ def _reach_map(robot: RobotConfig, resolution_mm: float) -> _ReachMap:
     ny, nx = area.feasible.shape
     cell = (robot.frame_width_mm / nx, robot.frame_height_mm / ny)
     inner = _shrink(area.feasible)
+    depth = np.zeros(area.feasible.shape, dtype=np.int64)
+    layer = area.feasible.copy()
+    while layer.any():  # peel the area one ring of cells at a time
+        depth += layer
+        layer = _shrink(layer)
     iy, ix = np.nonzero(inner)
     centres = np.stack([area.x_mm[ix], area.y_mm[iy]], axis=-1)
     # Autocorrelation of the grown map: offset (t, s) is possible when some cell and the
@@ -213,17 +220,36 @@ def _reach_map(robot: RobotConfig, resolution_mm: float) -> _ReachMap:
     spectrum = np.fft.rfft2(generous, shape)
     overlap = np.fft.irfft2(spectrum * np.conj(spectrum), shape)
     differences = _grow(np.fft.fftshift(overlap > 0.5))
-    return _ReachMap(cell, inner, centres, differences)
+    return _ReachMap(cell, inner, depth, centres, differences)
 
 
 def _in_reach(reach: _ReachMap, p_mm: Array) -> NDArray[np.bool_]:
     """True where frame points p (..., 2) lie in an inner cell of the feasible map."""
+    iy, ix, inside = _cells(reach, p_mm)
+    found: NDArray[np.bool_] = inside & reach.inner[iy, ix]
+    return found
+
+
+def _cells(reach: _ReachMap, p_mm: Array) -> tuple[IntArray, IntArray, NDArray[np.bool_]]:
+    """Row and column of the map cell of each frame point p (..., 2), and whether it has one."""
     ny, nx = reach.inner.shape
     ix = np.floor(p_mm[..., 0] / reach.cell_mm[0]).astype(np.int64)
     iy = np.floor(p_mm[..., 1] / reach.cell_mm[1]).astype(np.int64)
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-    found: NDArray[np.bool_] = inside & reach.inner[np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1)]
-    return found
+    return np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1), inside
+
+
+def _deepest(
+    reach: _ReachMap, candidates: Array, covers: NDArray[np.bool_], pending: Array, best: int
+) -> int:
+    """Of the candidates reaching every defect that ``best`` reaches, the one keeping them
+    deepest inside the feasible area: the greedy's winner has its anchor at the area's
+    edge, where the tensions are at their limits and a survey's tolerance has no room."""
+    same = np.flatnonzero(covers[:, covers[best]].all(axis=1))
+    rel = pending[covers[best]][None, :, :] - candidates[same][:, None, :]
+    iy, ix, inside = _cells(reach, rel)
+    depth = np.where(inside, reach.depth[iy, ix], 0).min(axis=1)
+    return int(same[np.argmax(depth)])
 
 
 def _compatible(reach: _ReachMap, offset_mm: Array) -> NDArray[np.bool_]:
@@ -289,7 +315,9 @@ def propose_stations(
     Greedy cover: the leftmost (then lowest) defect not yet reached anchors the next
     station; of the frame positions that reach it and keep the frame on the wall (the
     plant's current station among them), the one reaching most of the others wins, ties
-    to the current station, then to the one further right. Membership is tested on the
+    to the current station, then to the one further right; a new station is then moved,
+    among the positions reaching the same defects, to keep them deepest inside the
+    feasible area. Membership is tested on the
     feasible map of the frame, computed once per robot and resolution; every assignment
     is then checked exactly (``feasible_in_frame``).
     ``lower_bound`` counts a maximal set of defects no two of which one frame can reach.
@@ -337,7 +365,7 @@ def propose_stations(
         near = np.abs(defects - defects[anchor]) <= (robot.frame_width_mm, robot.frame_height_mm)
         pending = np.flatnonzero(open_ & near.all(axis=1))
         covers = _in_reach(reach, defects[pending][None, :, :] - candidates[:, None, :])
-        here_first = here_fits
+        here_first, fallback = here_fits, False
         if here_first:
             # The current station first, tested exactly: not moving the frame is worth more
             # than the map's resolution, and it wins a tie.
@@ -352,7 +380,7 @@ def propose_stations(
             rel = defects[pending][None, :, :] - candidates[:, None, :]
             covers = feasible_in_frame(robot, rel.reshape(-1, 2)).reshape(rel.shape[:2])
             takes_anchor = covers[:, at]
-            here_first = False
+            here_first, fallback = False, True
         chosen = None
         if takes_anchor.any():
             score = np.where(takes_anchor, covers.sum(axis=1), -1)
@@ -360,6 +388,8 @@ def propose_stations(
                 best = 0
             else:
                 best = int(np.lexsort((candidates[:, 0], score))[-1])
+            if not (here_first and best == 0) and not fallback:
+                best = _deepest(reach, candidates, covers, defects[pending], best)
             origin = candidates[best]
             members = pending[covers[best]]
             exact = feasible_in_frame(robot, defects[members] - origin)

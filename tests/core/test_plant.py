@@ -604,3 +604,15 @@ def test_stations_are_proposed_on_a_wall_the_frame_is_not_on(plant: Plant) -> No
     proposal = propose_stations(plant, ROBOT, "left", [5, 50, 100], [9_000, 30_000, 47_000])
     assert proposal.wall == "left" and {s.wall for s in proposal.stations} == {"left"}
     assert proposal.count == 3 and len(proposal.unreached) == 0
+
+
+@pytest.mark.parametrize(("tube", "elevation_mm"), [(12, 9_500.0), (80, 20_000.0), (150, 46_000)])
+def test_a_lone_defect_gets_a_station_with_room_around_it(
+    plant: Plant, tube: int, elevation_mm: float
+) -> None:
+    proposal = propose_stations(plant, ROBOT, "rear", [tube], [elevation_mm])
+    xy = np.array([proposal.x_mm[0], proposal.y_mm[0]])
+    # Not at the feasible area's edge, where the greedy's anchor first lands.
+    angle = np.linspace(0, 2 * np.pi, 16)
+    ring = xy + 300.0 * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    assert feasible_in_frame(ROBOT, ring).all()

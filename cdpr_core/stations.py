@@ -186,18 +186,21 @@ class _ReachMap:
     differences: NDArray[np.bool_]
 
 
-def _grow(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+def _neighbourhoods(mask: NDArray[np.bool_]) -> list[NDArray[np.bool_]]:
+    """The mask shifted by each of the 3 x 3 offsets; beyond the grid is False."""
     padded = np.pad(mask, 1)
     ny, nx = mask.shape
-    grown = np.zeros_like(mask)
-    for dy in range(3):
-        for dx in range(3):
-            grown |= padded[dy : dy + ny, dx : dx + nx]
+    return [padded[dy : dy + ny, dx : dx + nx] for dy in range(3) for dx in range(3)]
+
+
+def _grow(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    grown: NDArray[np.bool_] = np.logical_or.reduce(_neighbourhoods(mask))
     return grown
 
 
 def _shrink(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    return ~_grow(~mask)
+    shrunk: NDArray[np.bool_] = np.logical_and.reduce(_neighbourhoods(mask))
+    return shrunk
 
 
 @functools.lru_cache(maxsize=8)

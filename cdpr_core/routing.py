@@ -284,6 +284,32 @@ def segment_times(
     return SegmentTimes(rate, stops, stop_of, cycles, feasible, dwell_cycles)
 
 
+def planned_cycles(
+    times: SegmentTimes, spec: ProfileSpec, robot: RobotConfig, order: Sequence[int]
+) -> float:
+    """Control cycles of the plan of ``order``, exactly as ``plan_mission`` counts them.
+
+    The matrix is exact for every kind but one case: a time_optimal move that crosses
+    a pose the platform cannot hold still in is solved with its tension limits
+    tightened by a factor set by the shortest move of the same batch (topp.py), so its
+    time depends on the other moves timed with it (a few per cent; about 3 in 10,000
+    pairs of the bench's sets). For time_optimal the order's own moves are therefore
+    solved again as one batch, the planner's batch.
+    """
+    if spec.kind != "time_optimal" or len(order) < 2:
+        return times.route_cycles(order)
+    stops, _ = times._parts(order)
+    stops = stops[np.concatenate([[True], stops[1:] != stops[:-1]])]  # the planner's merge
+    if stops.size < 2:
+        return times.route_cycles(order)
+    shapes = GENERIC_PROFILES[spec.kind](
+        spec, robot, times.points_mm[stops[:-1]], times.points_mm[stops[1:]]
+    )
+    nominal = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
+    matrix = float(times.move_cycles[stops[:-1], stops[1:]].sum())
+    return times.route_cycles(order) - matrix + float(_move_cycles(nominal, times.rate_hz).sum())
+
+
 # --- ordering the stops: stop 0 first; ``back`` (m,) is the cost of ending at each stop.
 
 
@@ -658,15 +684,21 @@ def fastest_order(
         given.append(0)
     order = _expand(times, route, closed)
 
-    def objective(o: Sequence[int]) -> float:
-        return times.route_cycles(o) + PENALTY_CYCLES * len(times.screened_out(o))
-
-    if objective(given) < objective(order):  # never worse than what the operator clicked
-        order = given
+    robot = robot or mission.robot or RobotConfig()
     rate = times.rate_hz
-    time_s = times.route_time_s(order)
-    travel = _travel(times, order)
-    dwell_cycles = times.route_cycles(order) - travel
+
+    def planned(o: Sequence[int]) -> float:
+        return planned_cycles(times, mission.profile, robot, o)
+
+    def objective(o: Sequence[int]) -> float:
+        return planned(o) + PENALTY_CYCLES * len(times.screened_out(o))
+
+    given_cycles, order_cycles = planned(given), planned(order)
+    if objective(given) < objective(order):  # never worse than what the operator clicked
+        order, order_cycles = given, given_cycles
+    time_s = order_cycles / rate
+    dwell_cycles = times.route_cycles(order) - _travel(times, order)
+    travel = order_cycles - dwell_cycles
     # The bound is on travel cycles alone: it holds for every order, screened out or not.
     exact = method == "exact"
     lower = time_s if exact else min(time_s, (dwell_cycles + min(bound, travel)) / rate)
@@ -677,10 +709,10 @@ def fastest_order(
         order=order,
         closed=closed,
         method=method,
-        given_time_s=times.route_time_s(given),
+        given_time_s=given_cycles / rate,
         time_s=time_s,
-        time_saved_s=times.route_time_s(given) - time_s,
-        nearest_neighbour_time_s=times.route_time_s(_expand(times, nearest, closed)),
+        time_saved_s=(given_cycles - order_cycles) / rate,
+        nearest_neighbour_time_s=planned(_expand(times, nearest, closed)) / rate,
         lower_bound_s=lower,
         gap_s=gap,
         gap_fraction=gap / (travel / rate) if travel > 0 else 0.0,

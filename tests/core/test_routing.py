@@ -92,6 +92,21 @@ def test_each_pair_timed_once_agrees_with_both_directions() -> None:
     np.testing.assert_array_equal(once.feasible, both.feasible)
 
 
+def test_times_reported_are_the_plans_where_a_move_depends_on_its_batch() -> None:
+    # 1815,105 -> 1815,665 crosses poses the platform cannot hold still in: topp tightens
+    # its tensions by a factor set by the shortest move solved with it, so the matrix
+    # (timed in its own batch) and the plan differ; the reported times are the plan's.
+    points = np.array([[1815, 105], [1815, 665], [1865, 105], [1815, 625]], dtype=np.float64)
+    mission = mission_of(points, "time_optimal")
+    times = segment_times(mission, ROBOT)
+    plan = plan_mission(mission, ROBOT, raise_on_violation=False)
+    assert times.route_time_s(range(4)) != pytest.approx(plan.duration_s, abs=1e-9)
+    result = fastest_order(mission, ROBOT, times=times)
+    assert result.given_time_s == pytest.approx(plan.duration_s, abs=1e-9)
+    again = plan_mission(reordered_mission(mission, result.order), ROBOT, raise_on_violation=False)
+    assert result.time_s == pytest.approx(again.duration_s, abs=1e-9)
+
+
 def test_progress_of_the_matrix_and_the_order_rises_to_one() -> None:
     seen: list[float] = []
     fastest_order(mission_of(feasible_points(14, seed=5)), ROBOT, progress=seen.append)

@@ -70,7 +70,14 @@ MAX_FASTEST_DEFECTS = 200  # 201 x 200 moves to time: about 10 s with time_optim
 CHUNK_SEGMENTS = 512  # moves timed per batch: bounds the solver's memory (~60 MB)
 SCREEN_SAMPLES = 64
 PENALTY_CYCLES = 1e9  # added per move that fails the screening (whole cycles, exact)
-DEFAULT_TIME_BUDGET_S = 0.5
+
+
+def default_time_budget_s(n_defects: int) -> float:
+    """The local search's default wall-time budget: 0.3 s up to 20 defects, 0.02 s more
+    per defect beyond, at most 2 s (the bench: 20 defects in under 1 s, 50 under 5 s)."""
+    return min(2.0, 0.3 + 0.02 * max(n_defects - 20, 0))
+
+
 _PATIENCE = 200  # kicks without a gain before the local search stops early
 _BOUND_ROUNDS = 150  # subgradient steps of the 1-tree bound
 _GAIN = -0.5  # costs are whole cycles: a move gains when its delta is below this
@@ -621,7 +628,7 @@ def fastest_order(
     robot: RobotConfig | None = None,
     *,
     closed: bool = False,
-    time_budget_s: float = DEFAULT_TIME_BUDGET_S,
+    time_budget_s: float | None = None,
     exact_limit: int = EXACT_LIMIT,
     progress: Progress | None = None,
     times: SegmentTimes | None = None,
@@ -631,7 +638,8 @@ def fastest_order(
     The first waypoint stays first (the start); the others are reordered. Open route by
     default; ``closed`` returns to the start. Up to ``exact_limit`` defects (distinct
     positions after the start) the order is optimal; beyond, a local search runs for up
-    to ``time_budget_s`` and the gap to a lower bound is reported. ``progress(fraction)``
+    to ``time_budget_s`` (default: ``default_time_budget_s``) and the gap to a lower
+    bound is reported. ``progress(fraction)``
     is called as the work advances. ``times``: a matrix already built for this mission.
     """
     n_defects = len(mission.waypoints) - 1
@@ -641,6 +649,8 @@ def fastest_order(
             f"got {n_defects}: split the mission",
             "waypoints",
         )
+    if time_budget_s is None:
+        time_budget_s = default_time_budget_s(n_defects)
     if not (math.isfinite(time_budget_s) and time_budget_s >= 0):
         raise InputError(
             f"must be a finite number of seconds >= 0, got {time_budget_s}", "time_budget_s"

@@ -66,6 +66,7 @@ BoolArray = NDArray[np.bool_]
 Progress = Callable[[float], None]
 
 EXACT_LIMIT = 10  # defects ordered exactly; beyond, local search with a lower bound
+MAX_EXACT_LIMIT = 16  # Held-Karp holds 2^n x n costs: 16 defects are ~8 MB, 20 would be ~1 GB
 MAX_FASTEST_DEFECTS = 200  # 201 x 200 moves to time: about 10 s with time_optimal
 CHUNK_SEGMENTS = 512  # moves timed per batch: bounds the solver's memory (~60 MB)
 SCREEN_SAMPLES = 64
@@ -649,6 +650,8 @@ def fastest_order(
             f"got {n_defects}: split the mission",
             "waypoints",
         )
+    if not 0 <= exact_limit <= MAX_EXACT_LIMIT:
+        raise InputError(f"must be 0 to {MAX_EXACT_LIMIT}, got {exact_limit}", "exact_limit")
     if time_budget_s is None:
         time_budget_s = default_time_budget_s(n_defects)
     if not (math.isfinite(time_budget_s) and time_budget_s >= 0):

@@ -140,12 +140,15 @@ def test_exact_order_matches_brute_force_on_random_sets(seed: int, n: int, close
     assert result.order[0] == 0
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_local_search_brackets_the_optimum(seed: int) -> None:
+@pytest.mark.parametrize("closed", [False, True])
+@pytest.mark.parametrize("seed", range(3))
+def test_local_search_brackets_the_optimum(seed: int, closed: bool) -> None:
     mission = mission_of(feasible_points(8, seed=100 + seed))
     times = segment_times(mission, ROBOT)
-    optimum = brute_force_s(times, closed=False)
-    result = fastest_order(mission, ROBOT, times=times, exact_limit=0, time_budget_s=0.3)
+    optimum = brute_force_s(times, closed=closed)
+    result = fastest_order(
+        mission, ROBOT, closed=closed, times=times, exact_limit=0, time_budget_s=0.3
+    )
     assert result.method == "local search"
     assert result.lower_bound_s <= optimum + 1e-9 <= result.time_s + 2e-9
     assert result.gap_s == pytest.approx(result.time_s - result.lower_bound_s)
@@ -218,6 +221,9 @@ def test_a_bad_time_budget_or_order_is_refused() -> None:
     mission = mission_of(feasible_points(4, seed=1))
     with pytest.raises(InputError, match="seconds"):
         fastest_order(mission, ROBOT, time_budget_s=float("nan"))
+    with pytest.raises(InputError, match="0 to 16") as err:
+        fastest_order(mission, ROBOT, exact_limit=17)
+    assert err.value.field == "exact_limit"
     for order in ([1, 0, 2, 3], [0, 1, 2], [0, 1, 2, 3, 1]):
         with pytest.raises(InputError):
             reordered_mission(mission, order)

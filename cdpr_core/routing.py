@@ -67,7 +67,7 @@ Progress = Callable[[float], None]
 
 EXACT_LIMIT = 10  # defects ordered exactly; beyond, local search with a lower bound
 MAX_EXACT_LIMIT = 16  # Held-Karp holds 2^n x n costs: 16 defects are ~8 MB, 20 would be ~1 GB
-MAX_FASTEST_DEFECTS = 200  # 201 x 200 moves to time: about 10 s with time_optimal
+MAX_FASTEST_DEFECTS = 200  # 20,100 moves to time: ~14 s of CPU with time_optimal
 CHUNK_SEGMENTS = 512  # moves timed per batch: bounds the solver's memory (~60 MB)
 SCREEN_SAMPLES = 64
 PENALTY_CYCLES = 1e9  # added per move that fails the screening (whole cycles, exact)

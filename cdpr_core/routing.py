@@ -5,8 +5,10 @@ waypoint positions (and the start) exactly as ``plan_mission`` times a
 segment: the same profile builders (for ``time_optimal`` the real batched
 solve, ``topp.time_optimal_profiles``), each move stretched to whole control
 cycles the planner's way. All moves are timed at once, in chunks of
-``CHUNK_SEGMENTS``, never one planner call per pair. Times are kept in whole
-control cycles, so sums along an order are exact.
+``CHUNK_SEGMENTS``, never one planner call per pair; each pair once, mirrored
+(a move backwards takes the same time). Times are kept in whole control
+cycles, so sums along an order are exact; the one batch-dependent case of
+``time_optimal`` is re-timed per order (``planned_cycles``).
 
 A move is also screened against every limit the planner checks (cable speeds
 and accelerations, sensor speeds, tensions, the equal-thirds acceleration):
@@ -25,9 +27,10 @@ others:
   2-opt and Or-opt (blocks of 1 to 3, either way round) with every move of a
   kind evaluated at once from prefix sums of the matrix along the route, then
   double-bridge kicks (iterated local search, seeded, so repeatable on one
-  machine) until ``time_budget_s`` or ``_PATIENCE`` kicks without a gain. Its
-  lower bound is the Held-Karp 1-tree bound (subgradient on node penalties)
-  on the symmetric matrix min(T, T^T), which bounds the directed route too.
+  machine) until ``time_budget_s``, ``_PATIENCE`` kicks without a gain, or a
+  route meets the lower bound (it is then optimal). The bound is the Held-Karp
+  1-tree bound (subgradient on node penalties) on the symmetric matrix
+  min(T, T^T), which bounds the directed route too.
 
 Waypoints at one position (a double click, or a loop written back to the
 start) are one stop: the planner merges consecutive ones and keeps the longer

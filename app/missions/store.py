@@ -24,7 +24,7 @@ MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
 MISSION_NAME_MAX = 64
 _MISSION_NAME = re.compile(MISSION_NAME_PATTERN)
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")  # files list() looks at
-RESERVED = {"robot"}
+RESERVED = {"robot": "the robot file", "plant": "the plant file"}  # robot.json, plant.json
 
 
 class MissionNameError(ValueError):
@@ -32,14 +32,15 @@ class MissionNameError(ValueError):
 
 
 def validate_mission_name(name: str) -> str:
-    """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot'."""
+    """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot' or
+    'plant'."""
     if len(name) > MISSION_NAME_MAX or not _MISSION_NAME.fullmatch(name):
         raise MissionNameError(
             "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', "
             "starting with a letter or digit, with no '..' and no path separators"
         )
     if name.lower() in RESERVED:
-        raise MissionNameError(f"'{name}' is reserved for the robot file")
+        raise MissionNameError(f"'{name}' is reserved for {RESERVED[name.lower()]}")
     return name
 
 

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 from fastapi.testclient import TestClient
+
+from app.settings import Settings
 
 from .conftest import OPERATOR, ROOT, VIEWER
 
@@ -122,3 +125,23 @@ def test_temporaries_of_a_killed_save_are_swept_at_start(tmp_path) -> None:
     assert store.swept == [".wall_a.json.k3j9x.tmp"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["wall_a.json"]
     assert store.get("wall_a").mission is not None
+
+
+def test_the_plant_file_is_not_a_mission_and_its_name_is_reserved(
+    client: TestClient, settings: Settings
+) -> None:
+    shutil.copy(ROOT / "missions" / "plant.json", settings.missions_dir / "plant.json")
+    names = [m["name"] for m in client.get("/api/v1/missions", headers=VIEWER).json()["missions"]]
+    assert "plant" not in names and "paper_example" in names
+    before = (settings.missions_dir / "plant.json").read_bytes()
+    r = client.post(
+        "/api/v1/missions",
+        json={
+            "name": "plant",
+            "waypoints": [{"x_mm": 400, "y_mm": 900}],
+            "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+        },
+        headers=OPERATOR,
+    )
+    assert r.status_code == 422 and "reserved for the plant file" in r.json()["detail"]
+    assert (settings.missions_dir / "plant.json").read_bytes() == before

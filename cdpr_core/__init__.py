@@ -2,10 +2,12 @@
 
 Kinematics, cable tensions, speed profiles, the mission planner, the mission
 file format of the planar four-cable robot of Hong & Tan (2020), and the
-plant's addressing: walls, tube numbers, elevations and the frame's station.
+plant's addressing: walls, tube numbers, elevations and the frame's station, and
+the inspection camera's model (footprint, scale, exposure against the dwells).
 Lengths in mm, times in s, masses in kg, forces in N.
 """
 
+from cdpr_core.camera import CameraSpec, exposure_problems
 from cdpr_core.errors import (
     CdprError,
     FieldProblem,
@@ -69,6 +71,7 @@ __all__ = [
     "PLAN_BYTES_PER_SAMPLE",
     "SCHEMA_VERSION",
     "AmbiguousPoseWarning",
+    "CameraSpec",
     "CdprError",
     "FieldProblem",
     "InputError",
@@ -102,6 +105,7 @@ __all__ = [
     "driven_tensions_n",
     "elevation_words",
     "equal_thirds",
+    "exposure_problems",
     "feasible_in_frame",
     "forward_kinematics",
     "forward_kinematics_all",

@@ -7,9 +7,10 @@ from typing import Self
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from cdpr_core._files import atomic_write_text, read_model
+from cdpr_core.camera import CameraSpec, footprint_problem
 
 GRAVITY_MM_S2 = 9810.0
 
@@ -75,7 +76,22 @@ class RobotConfig(BaseModel):
     tube_diameter_mm: float = Field(
         63.5, gt=0, le=10_000, description="Boiler wall: outer tube diameter, mm"
     )
+    camera: CameraSpec = Field(
+        default_factory=CameraSpec,
+        description="The inspection camera (absent: the default camera and lens)",
+    )
     notes: str = Field("", max_length=2000, description="Free text: assumptions, provenance")
+
+    @field_validator("camera")
+    @classmethod
+    def _footprint_fits_the_frame(cls, camera: CameraSpec, info: ValidationInfo) -> CameraSpec:
+        w, h = info.data.get("frame_width_mm"), info.data.get("frame_height_mm")
+        if w is None or h is None:
+            return camera  # the frame is already reported
+        problem = footprint_problem(camera, w, h)
+        if problem:
+            raise ValueError(problem)
+        return camera
 
     @model_validator(mode="after")
     def _geometry_is_possible(self) -> Self:

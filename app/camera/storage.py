@@ -1,0 +1,125 @@
+"""PNG encoding and content-addressed storage of capture images.
+
+An image is stored once under ``data_dir/captures/ab/abcdef....png``, named by the
+SHA-256 of its bytes: a run record refers to it by that name, a restart finds it
+where it was, and the same picture taken twice is one file. Names are checked to be
+64 lower-case hex digits before they touch the file system, so no name reaches
+outside the folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import os
+import re
+import secrets
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from PIL import Image
+
+from cdpr_core import CdprError, InputError
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+CAPTURES_DIR = "captures"
+# zlib level 1: 3-4x faster than the default 6 on noisy sensor images, for ~5 % more bytes.
+PNG_COMPRESS_LEVEL = 1
+_NAME = re.compile(r"[0-9a-f]{64}")
+
+
+class CaptureMissingError(CdprError, LookupError):
+    """A capture image that is not (or no longer) in the data folder."""
+
+
+class CaptureCorruptError(CdprError):
+    """A stored capture whose bytes no longer match its name."""
+
+
+def encode_png(image: NDArray[np.uint8]) -> bytes:
+    """PNG bytes of an 8-bit grey (H, W) or RGB (H, W, 3) image; the same pixels, the same bytes."""
+    if image.dtype != np.uint8 or image.ndim not in (2, 3):
+        raise InputError(
+            f"must be uint8 (H, W) or (H, W, 3), not {image.dtype} {image.shape}", field="image"
+        )
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+    return buffer.getvalue()
+
+
+def decode_png(data: bytes) -> NDArray[Any]:
+    """The pixels of PNG bytes."""
+    with Image.open(io.BytesIO(data)) as img:
+        return np.asarray(img)
+
+
+def check_name(name: str) -> str:
+    """``name`` if it is a capture name (64 lower-case hex digits); InputError otherwise."""
+    if not isinstance(name, str) or _NAME.fullmatch(name) is None:
+        shown = repr(name)[:80]
+        raise InputError(
+            f"{shown} is not a capture name: 64 lower-case hex digits (a SHA-256)", field="name"
+        )
+    return name
+
+
+def capture_path(data_dir: str | os.PathLike[str], name: str) -> Path:
+    """Where the capture ``name`` lives (checked, not created)."""
+    name = check_name(name)
+    return Path(data_dir) / CAPTURES_DIR / name[:2] / f"{name}.png"
+
+
+def store_png(data_dir: str | os.PathLike[str], png_bytes: bytes) -> str:
+    """Store PNG bytes atomically under their SHA-256; return that name.
+
+    A crash leaves the file complete or absent, never half written; storing the
+    same bytes again is a no-op.
+    """
+    if not png_bytes.startswith(PNG_SIGNATURE):
+        raise InputError("is not a PNG image (its signature is missing)", field="png_bytes")
+    name = hashlib.sha256(png_bytes).hexdigest()
+    path = capture_path(data_dir, name)
+    if path.exists():
+        return name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{name}.{secrets.token_hex(6)}.tmp"
+    try:
+        with open(tmp, "xb") as handle:
+            handle.write(png_bytes)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # make the rename itself durable
+    finally:
+        os.close(dir_fd)
+    return name
+
+
+def load_png(data_dir: str | os.PathLike[str], name: str) -> bytes:
+    """The bytes of a stored capture.
+
+    InputError for a name that is not a SHA-256 (nothing is opened),
+    CaptureMissingError when the file is gone, CaptureCorruptError when its bytes do
+    not hash to its name.
+    """
+    path = capture_path(data_dir, name)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError as exc:
+        raise CaptureMissingError(
+            f"capture {name[:12]}... is not in the data folder (deleted or never stored)"
+        ) from exc
+    if hashlib.sha256(data).hexdigest() != name:
+        raise CaptureCorruptError(
+            f"capture {name[:12]}... is damaged: its bytes no longer match its name"
+        )
+    return data

@@ -18,11 +18,14 @@ read noise (Gaussian, ``read_noise`` grey levels) and rounds to 8 bits. Its
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from app.camera.blas import one_blas_thread
 from app.camera.render import WallScene, check_poses, render_exposure
 from cdpr_core import CameraSpec, describe_point, frame_to_wall
 
@@ -60,10 +63,29 @@ class Capture:
 
 def laplacian_variance(image: NDArray[Any]) -> float:
     """Variance of the 4-neighbour Laplacian over the image's interior, grey levels^2."""
-    img = image.astype(np.float32)
-    lap = img[:-2, 1:-1] + img[2:, 1:-1] + img[1:-1, :-2] + img[1:-1, 2:]
+    img = image.astype(np.int16)  # exact for 8-bit pixels: |L| <= 1020
+    lap = img[:-2, 1:-1] + img[2:, 1:-1]
+    lap += img[1:-1, :-2]
+    lap += img[1:-1, 2:]
     lap -= 4 * img[1:-1, 1:-1]
-    return float(lap.var(dtype=np.float64))
+    flat = lap.astype(np.float32).ravel()
+    mean = float(flat.sum(dtype=np.float64)) / flat.size
+    return float(np.dot(flat, flat)) / flat.size - mean * mean
+
+
+@lru_cache(maxsize=8)
+def _normal_table(sigma: float) -> NDArray[np.float32]:
+    """65536 quantiles of N(0, sigma^2): indexing it with uniform 16-bit integers draws
+    Gaussian noise (cut at 4.3 sigma) twice as fast as standard_normal."""
+    dist = NormalDist(0.0, sigma)
+    return np.array([dist.inv_cdf((i + 0.5) / 65536) for i in range(65536)], dtype=np.float32)
+
+
+def sensor_noise(shape: tuple[int, int], sigma: float, seed: int) -> NDArray[np.float32]:
+    """Seeded Gaussian read noise, standard deviation sigma grey levels."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, 65536, size=shape, dtype=np.uint16)
+    return np.take(_normal_table(float(sigma)), draws)
 
 
 def path_length_mm(poses: NDArray[np.float64]) -> float:
@@ -106,15 +128,24 @@ def render_capture(
     above a pixel shows as separate copies: give at least blur_px + 1 poses (the
     control loop's 1 kHz samples are 1.4 px apart at 200 mm/s and the default camera).
     ``estimate_mm`` (2,): the sensors' estimate of the first pose, recorded beside it.
-    The same arguments give the same pixels.
+    The same arguments give the same pixels. BLAS runs on one thread meanwhile
+    (``app.camera.blas``): call it from a worker, never from the realtime loop.
     """
+    with one_blas_thread():
+        return _render_capture(scene, camera, poses_mm, seed, estimate_mm)
+
+
+def _render_capture(
+    scene: WallScene,
+    camera: CameraSpec,
+    poses_mm: ArrayLike,
+    seed: int,
+    estimate_mm: ArrayLike | None,
+) -> tuple[U8, Capture]:
     poses = check_poses(poses_mm)
     image = render_exposure(scene, camera, poses)
     if camera.read_noise > 0:
-        rng = np.random.default_rng(seed)
-        noise = rng.standard_normal(image.shape, dtype=np.float32)
-        noise *= np.float32(camera.read_noise)
-        image += noise
+        image += sensor_noise((camera.height_px, camera.width_px), camera.read_noise, seed)
     np.clip(image, 0.0, 255.0, out=image)
     image += np.float32(0.5)  # round, not truncate
     pixels = image.astype(np.uint8)

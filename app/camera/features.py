@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +31,7 @@ from app.camera.wall import WELD_BEAD_WIDTH_MM, hash_unit, interpolation_matrix,
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
+A = NDArray[Any]
 
 CRACK_WIDTH_MM = 0.25
 _DEFAULT_ORIENTATION_DEG = {"weld_defect": 0.0}  # the others run along the tube
@@ -58,7 +60,9 @@ class Feature:
 
     def layer(self, u_mm: F64, e_mm: F64) -> tuple[F32, F32]:
         """(mult, add), each of the broadcast shape of u_mm (1, w) and e_mm (h, 1)."""
-        du, de = u_mm - self.u_mm, e_mm - self.e_mm
+        # Offsets are < 1 m: float32 keeps them to 0.1 um and halves the work.
+        du = (u_mm - self.u_mm).astype(np.float32)
+        de = (e_mm - self.e_mm).astype(np.float32)
         mult, add = _DRAW[self.kind](self, du, de)
         shape = np.broadcast_shapes(du.shape, de.shape)
         return (
@@ -73,13 +77,37 @@ def mark(u_mm: float, e_mm: float, radius_mm: float = 1.0) -> Feature:
     return Feature("mark", u_mm, e_mm, r, r, {"radius": np.array([radius_mm])})
 
 
-def _seg_distance(du: F64, de: F64, pts: F64) -> F64:
-    """Distance of points (du, de) to the polyline pts (n, 2), mm."""
-    best = np.full(np.broadcast_shapes(du.shape, de.shape), np.inf)
+def _window(du: A, de: A, box: tuple[float, float, float, float]) -> tuple[slice, slice]:
+    """Rows and columns of the grid du (1, w) ascending, de (h, 1) descending in a box."""
+    u_lo, u_hi, e_lo, e_hi = box
+    u, minus_e = du[0], -de[:, 0]
+    cols = slice(int(np.searchsorted(u, u_lo)), int(np.searchsorted(u, u_hi, "right")))
+    rows = slice(
+        int(np.searchsorted(minus_e, -e_hi)), int(np.searchsorted(minus_e, -e_lo, "right"))
+    )
+    return rows, cols
+
+
+def _seg_distance(du: A, de: A, pts: F64, reach_mm: float) -> A:
+    """Distance of grid points (du (1, w), de (h, 1)) to the polyline pts (n, 2), mm.
+
+    Only points within reach_mm of a segment get their distance; the others keep
+    reach_mm (each segment is evaluated in its own window, not over the whole grid).
+    """
+    best = np.full((de.shape[0], du.shape[1]), reach_mm, dtype=np.float32)
     for (a_u, a_e), (b_u, b_e) in zip(pts[:-1], pts[1:], strict=True):
-        su, se = b_u - a_u, b_e - a_e
-        t = np.clip(((du - a_u) * su + (de - a_e) * se) / max(su * su + se * se, 1e-12), 0, 1)
-        best = np.minimum(best, np.hypot(du - a_u - t * su, de - a_e - t * se))
+        box = (
+            min(a_u, b_u) - reach_mm,
+            max(a_u, b_u) + reach_mm,
+            min(a_e, b_e) - reach_mm,
+            max(a_e, b_e) + reach_mm,
+        )
+        rows, cols = _window(du, de, box)
+        u, e = du[:, cols] - np.float32(a_u), de[rows] - np.float32(a_e)
+        su, se = np.float32(b_u - a_u), np.float32(b_e - a_e)
+        t = np.clip((u * su + e * se) / max(float(su * su + se * se), 1e-12), 0, 1)
+        d = np.hypot(u - t * su, e - t * se)
+        np.minimum(best[rows, cols], d, out=best[rows, cols])
     return best
 
 
@@ -138,7 +166,10 @@ def defect_feature(defect: Defect, u_mm: float, seed: int, index: int) -> Featur
         pts = np.array([[-size * 0.8, -size * 0.8], [size * 0.8, size * 0.8]])
     else:  # bulge
         params = {"sigma": np.array([size / 5, size / 2.5]), "angle": np.array([orientation])}
-        pts = np.array([[-size, -size], [size, size]])
+        # 2.2 sigma each way (exp(-4.8): under 1 % of the shading change), turned with it.
+        c, s = abs(math.cos(math.radians(orientation))), abs(math.sin(math.radians(orientation)))
+        along, across = 2.2 * size / 2.5, 2.2 * size / 5
+        pts = np.array([[along * c + across * s, along * s + across * c]])
     margin = 1.5
     half_u = float(np.max(np.abs(pts[:, 0]))) + margin
     half_e = float(np.max(np.abs(pts[:, 1]))) + margin
@@ -148,44 +179,50 @@ def defect_feature(defect: Defect, u_mm: float, seed: int, index: int) -> Featur
 # --- the drawings (du, de: offsets from the centre in wall mm) ----------------------------
 
 
-def _draw_mark(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_mark(f: Feature, du: A, de: A) -> tuple[A, A]:
     inside = (np.hypot(du, de) <= f.params["radius"][0]).astype(np.float64)
     return 1.0 - inside, inside
 
 
-def _draw_crack(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_crack(f: Feature, du: A, de: A) -> tuple[A, A]:
+    reach = 4 * CRACK_WIDTH_MM
     d = np.minimum(
-        _seg_distance(du, de, f.params["main"]), _seg_distance(du, de, f.params["branch"])
+        _seg_distance(du, de, f.params["main"], reach),
+        _seg_distance(du, de, f.params["branch"], reach),
     )
     return 1.0 - 0.85 * np.exp(-((d / CRACK_WIDTH_MM) ** 2)), np.zeros(1)
 
 
-def _pits(du: F64, de: F64, centres: F64, radii: F64) -> F64:
-    mult = np.ones(np.broadcast_shapes(du.shape, de.shape))
+def _pits(du: A, de: A, centres: F64, radii: F64) -> A:
+    mult = np.ones((de.shape[0], du.shape[1]), dtype=np.float32)
     for (cu, ce), r in zip(centres, radii, strict=True):
-        rho = np.hypot(du - cu, de - ce) / r
+        reach = 2.2 * r  # the rim ends at 1.3 r + 3 * 0.25 r
+        rows, cols = _window(du, de, (cu - reach, cu + reach, ce - reach, ce + reach))
+        rho = np.hypot(du[:, cols] - np.float32(cu), de[rows] - np.float32(ce)) / np.float32(r)
         # Dark core, then a faint bright rim where the pit's lip faces the light.
-        mult *= 1.0 - 0.8 * np.exp(-(rho**4)) + 0.15 * np.exp(-(((rho - 1.3) / 0.25) ** 2))
+        mult[rows, cols] *= (
+            1.0 - 0.8 * np.exp(-(rho**4)) + 0.15 * np.exp(-(((rho - 1.3) / 0.25) ** 2))
+        )
     return mult
 
 
-def _draw_pitting(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_pitting(f: Feature, du: A, de: A) -> tuple[A, A]:
     return _pits(du, de, f.params["centres"], f.params["radii"]), np.zeros(1)
 
 
-def _draw_weld_defect(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_weld_defect(f: Feature, du: A, de: A) -> tuple[A, A]:
     mult = _pits(du, de, f.params["centres"], f.params["radii"])
-    d = _seg_distance(du, de, f.params["undercut"])
+    d = _seg_distance(du, de, f.params["undercut"], 4 * 0.45)
     return mult * (1.0 - 0.8 * np.exp(-((d / 0.45) ** 2))), np.zeros(1)
 
 
-def _local(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _local(f: Feature, du: A, de: A) -> tuple[A, A]:
     angle = math.radians(float(f.params["angle"][0]))
     c, s = math.cos(angle), math.sin(angle)
     return du * c + de * s, -du * s + de * c
 
 
-def _draw_erosion_flat(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_erosion_flat(f: Feature, du: A, de: A) -> tuple[A, A]:
     a, b = _local(f, du, de)
     semi_a, semi_b = f.params["axes"]
     rho = np.hypot(a / semi_a, b / semi_b)
@@ -196,7 +233,7 @@ def _draw_erosion_flat(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
     return 1.0 - 0.85 * inside, 0.85 * inside * flat
 
 
-def _draw_scale_patch(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_scale_patch(f: Feature, du: A, de: A) -> tuple[A, A]:
     radius = float(f.params["radius"][0])
     phi = np.arctan2(de, du)
     h = f.params["harmonics"]
@@ -222,7 +259,7 @@ def _draw_scale_patch(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
     return mult, 0.02 * inside
 
 
-def _draw_bulge(f: Feature, du: F64, de: F64) -> tuple[F64, F64]:
+def _draw_bulge(f: Feature, du: A, de: A) -> tuple[A, A]:
     a, b = _local(f, du, de)
     sigma_a, sigma_b = f.params["sigma"]
     height = np.exp(-((a / sigma_b) ** 2) - (b / sigma_a) ** 2)

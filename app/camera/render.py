@@ -303,13 +303,19 @@ def _patch(
         add = add * m + np.float32(FULL_SCALE_DN) * a
     out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
     tex = texture[r0:r1, c0:c1]
+    adds = bool(add.any())  # most kinds only darken: skip their zero layer
     for k, ((x, y), w) in enumerate(zip(poses, weights, strict=True)):
         weld, bead = axes.rows(float(y))
         shade, ripple = axes.cols(float(x))
-        wall = weld[r0:r1, None] * shade[None, c0:c1] + bead[r0:r1, None] * ripple[None, c0:c1]
-        m_k = _shifted(mult, r0 - float(dr[k]) - g0, c0 + float(dc[k]) - h0, r1 - r0, c1 - c0)
-        a_k = _shifted(add, r0 - float(dr[k]) - g0, c0 + float(dc[k]) - h0, r1 - r0, c1 - c0)
-        out += np.float32(w) * (wall * tex * m_k + a_k)
+        value = weld[r0:r1, None] * shade[None, c0:c1]
+        value += bead[r0:r1, None] * ripple[None, c0:c1]
+        value *= tex
+        at = (r0 - float(dr[k]) - g0, c0 + float(dc[k]) - h0, r1 - r0, c1 - c0)
+        value *= _shifted(mult, *at)
+        if adds:
+            value += _shifted(add, *at)
+        value *= np.float32(w)
+        out += value
     return out
 
 

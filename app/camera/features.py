@@ -226,11 +226,12 @@ def _draw_erosion_flat(f: Feature, du: A, de: A) -> tuple[A, A]:
     a, b = _local(f, du, de)
     semi_a, semi_b = f.params["axes"]
     rho = np.hypot(a / semi_a, b / semi_b)
-    inside = np.clip((1.0 - rho) / 0.15, 0.0, 1.0)
+    inside = np.clip((1.0 - rho) / 0.06, 0.0, 1.0)
     inside = inside * inside * (3 - 2 * inside)
-    # Polished metal: the texture worn off, a flat bright face with faint striations.
-    flat = 0.62 + 0.03 * np.cos(2 * np.pi * b / 0.9)
-    return 1.0 - 0.85 * inside, 0.85 * inside * flat
+    # Polished metal: the deposits worn off, a flat face square to the ring light, so
+    # evenly bright, a little brighter towards its middle where it is deepest.
+    flat = 0.60 + 0.06 * np.clip(1.0 - rho, 0.0, 1.0)
+    return 1.0 - 0.9 * inside, 0.9 * inside * flat
 
 
 def _draw_scale_patch(f: Feature, du: A, de: A) -> tuple[A, A]:

@@ -29,7 +29,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from app.camera.defects import DEFAULT_DEFECTS_FILE, WallDefects
 from app.camera.features import Feature, defect_feature, mark
-from app.camera.wall import TEXTURE_OCTAVES, WallLook, interpolation_matrix, node_range
+from app.camera.wall import (
+    STREAK_OCTAVE,
+    TEXTURE_OCTAVES,
+    WallLook,
+    interpolation_matrix,
+    node_range,
+)
 from cdpr_core import CameraSpec, InputError, Plant
 
 F32 = NDArray[np.float32]
@@ -119,7 +125,12 @@ def check_poses(poses_mm: ArrayLike) -> F64:
 
 
 class _Axes:
-    """The wall coordinates of one capture's pixel rows and columns, pose by pose."""
+    """The wall coordinates of one capture's pixel rows and columns, pose by pose.
+
+    A pose's wall is ``rows(y) @ cols(x)``: the tubes, fins and welds, and the ash
+    streaks (whose lattice window is shared by all poses, so any pose's rows pair
+    with any pose's columns).
+    """
 
     def __init__(self, scene: WallScene, camera: CameraSpec, poses: F64) -> None:
         self.scene, self.camera, self.poses = scene, camera, poses
@@ -129,8 +140,17 @@ class _Axes:
         rows = np.arange(camera.height_px, dtype=np.float64)
         self.col_mm: F64 = (cols - camera.width_px / 2) * s
         self.row_mm: F64 = (camera.height_px / 2 - rows) * s
-        self._rows: dict[float, tuple[F32, F32]] = {}
-        self._cols: dict[float, tuple[F32, F32]] = {}
+        cell_u, cell_e, _ = STREAK_OCTAVE
+        x, y = poses[:, 0], poses[:, 1]
+        u_lo, u_hi = self.u(float(x.min()))[0], self.u(float(x.max()))[-1]
+        e_lo, e_hi = self.e(float(y.min()))[-1], self.e(float(y.max()))[0]
+        self.streak_u = node_range(float(u_lo), float(u_hi), cell_u)
+        self.streak_e = node_range(float(e_lo), float(e_hi), cell_e)
+        self.streak_values = scene.look.texture_nodes(
+            len(TEXTURE_OCTAVES), self.streak_u, self.streak_e
+        )
+        self._rows: dict[float, F32] = {}
+        self._cols: dict[float, F32] = {}
 
     def u(self, x_mm: float) -> F64:
         u: F64 = self.u0 + x_mm + self.col_mm
@@ -140,40 +160,50 @@ class _Axes:
         e: F64 = self.e0 + y_mm + self.row_mm
         return e
 
-    def rows(self, y_mm: float) -> tuple[F32, F32]:
-        """(weld factor, bead mask) of every row at a pose's y, each (H,)."""
+    def rows(self, y_mm: float) -> F32:
+        """(H, m) row factors at a pose's y: weld, weld x streak rows, bead."""
         if y_mm not in self._rows:
-            self._rows[y_mm] = self.scene.look.rows(self.e(y_mm))
+            e = self.e(y_mm)
+            weld, bead = self.scene.look.rows(e)
+            _, cell_e, amp = STREAK_OCTAVE
+            streak = interpolation_matrix(e, cell_e, *self.streak_e)
+            streak *= np.float32(amp) * weld[:, None]
+            self._rows[y_mm] = np.concatenate([weld[:, None], streak, bead[:, None]], axis=1)
         return self._rows[y_mm]
 
-    def cols(self, x_mm: float) -> tuple[F32, F32]:
-        """(shade in grey levels, ripple in grey levels) of every column at a pose's x."""
+    def cols(self, x_mm: float) -> F32:
+        """(m, W) column factors at a pose's x, in grey levels: shade, streaks, ripple."""
         if x_mm not in self._cols:
-            shade, ripple = self.scene.look.columns(self.u(x_mm), self.camera.standoff_mm)
-            dn = np.float32(FULL_SCALE_DN)
-            self._cols[x_mm] = (shade * dn, ripple * dn)
+            u = self.u(x_mm)
+            shade, ripple = self.scene.look.columns(u, self.camera.standoff_mm)
+            shade *= np.float32(FULL_SCALE_DN)
+            ripple *= np.float32(FULL_SCALE_DN)
+            cell_u, _, _ = STREAK_OCTAVE
+            streak = self.streak_values @ interpolation_matrix(u, cell_u, *self.streak_u).T
+            streak *= shade[None, :]
+            self._cols[x_mm] = np.concatenate([shade[None, :], streak, ripple[None, :]], axis=0)
         return self._cols[x_mm]
 
     def texture(self, x_mm: float, y_mm: float) -> tuple[F32, F32]:
-        """The texture at one pose as factors: T = left (H, n) @ right (n, W)."""
+        """The blotches and mottling at one pose as factors: T = left (H, n) @ right (n, W)."""
         u, e = self.u(x_mm), self.e(y_mm)
         left, right = [], []
-        for octave, (cell, amp) in enumerate(TEXTURE_OCTAVES):
-            u_nodes = node_range(float(u[0]), float(u[-1]), cell)
-            e_nodes = node_range(float(e[-1]), float(e[0]), cell)
+        for octave, (cell_u, cell_e, amp) in enumerate(TEXTURE_OCTAVES):
+            u_nodes = node_range(float(u[0]), float(u[-1]), cell_u)
+            e_nodes = node_range(float(e[-1]), float(e[0]), cell_e)
             values = self.scene.look.texture_nodes(octave, u_nodes, e_nodes)
-            left.append(amp * interpolation_matrix(e, cell, *e_nodes))
-            right.append(values @ interpolation_matrix(u, cell, *u_nodes).T)
+            left.append(amp * interpolation_matrix(e, cell_e, *e_nodes))
+            right.append(values @ interpolation_matrix(u, cell_u, *u_nodes).T)
         return np.concatenate(left, axis=1), np.concatenate(right, axis=0)
 
 
 def render_exposure(scene: WallScene, camera: CameraSpec, poses_mm: ArrayLike) -> F32:
     """The noiseless exposure average over the poses (K, 2), grey levels (H, W) float32.
 
-    Exact at every pose for the tubes, fins and welds (the sharp structure); the
-    low-frequency texture (cells of 8 mm and more, 57 px at the default camera) is
-    drawn at the mean pose: its own blur is below 1 % of full scale for blurs under
-    10 px, and does not change what makes a picture sharp or not.
+    Exact at every pose for the tubes, fins, welds and ash streaks (the structure
+    that blurs); the blotches and mottling of the deposits (cells of 8 mm and more,
+    57 px at the default camera) are drawn once, at the mean pose: their own blur
+    is under 1 % of full scale for blurs under 10 px.
     """
     poses = check_poses(poses_mm)
     weights = exposure_weights(len(poses))
@@ -181,22 +211,17 @@ def render_exposure(scene: WallScene, camera: CameraSpec, poses_mm: ArrayLike) -
     xs, ys = poses[:, 0], poses[:, 1]
     left: list[F32] = []
     right: list[F32] = []
-    # S = sum_k w_k (weld_k shade_k^T + bead_k ripple_k^T). Poses that share a y share
-    # their rows, so they add up their columns first: one pose's cost for a capture at
-    # rest or moving along x.
+    # S = sum_k w_k rows(y_k) @ cols(x_k). Poses that share a y share their rows, so
+    # they add up their columns first: one pose's cost at rest or moving along x.
     if len(np.unique(ys)) <= len(np.unique(xs)):
         for y in np.unique(ys):
-            weld, bead = axes.rows(float(y))
-            mine = ys == y
-            left += [weld, bead]
-            right += [_weighted(axes.cols, xs[mine], weights[mine], i) for i in (0, 1)]
+            left.append(axes.rows(float(y)))
+            right.append(_weighted(axes.cols, xs[ys == y], weights[ys == y]))
     else:
         for x in np.unique(xs):
-            shade, ripple = axes.cols(float(x))
-            mine = xs == x
-            left += [_weighted(axes.rows, ys[mine], weights[mine], i) for i in (0, 1)]
-            right += [shade, ripple]
-    image: F32 = np.stack(left, axis=1) @ np.stack(right, axis=0)
+            left.append(_weighted(axes.rows, ys[xs == x], weights[xs == x]))
+            right.append(axes.cols(float(x)))
+    image: F32 = np.concatenate(left, axis=1) @ np.concatenate(right, axis=0)
     mean = weights @ poses
     t_left, t_right = axes.texture(float(mean[0]), float(mean[1]))
     texture = t_left @ t_right
@@ -207,13 +232,11 @@ def render_exposure(scene: WallScene, camera: CameraSpec, poses_mm: ArrayLike) -
     return image
 
 
-def _weighted(
-    factors: Callable[[float], tuple[F32, F32]], coords: F64, weights: F64, which: int
-) -> F32:
-    """sum_k weights_k * factors(coords_k)[which]."""
-    total = np.float32(weights[0]) * factors(float(coords[0]))[which]
+def _weighted(factors: Callable[[float], F32], coords: F64, weights: F64) -> F32:
+    """sum_k weights_k * factors(coords_k)."""
+    total = np.float32(weights[0]) * factors(float(coords[0]))
     for coord, weight in zip(coords[1:], weights[1:], strict=True):
-        total = total + np.float32(weight) * factors(float(coord))[which]
+        total = total + np.float32(weight) * factors(float(coord))
     return total
 
 
@@ -305,10 +328,7 @@ def _patch(
     tex = texture[r0:r1, c0:c1]
     adds = bool(add.any())  # most kinds only darken: skip their zero layer
     for k, ((x, y), w) in enumerate(zip(poses, weights, strict=True)):
-        weld, bead = axes.rows(float(y))
-        shade, ripple = axes.cols(float(x))
-        value = weld[r0:r1, None] * shade[None, c0:c1]
-        value += bead[r0:r1, None] * ripple[None, c0:c1]
+        value = axes.rows(float(y))[r0:r1] @ axes.cols(float(x))[:, c0:c1]
         value *= tex
         at = (r0 - float(dr[k]) - g0, c0 + float(dc[k]) - h0, r1 - r0, c1 - c0)
         value *= _shifted(mult, *at)

@@ -11,8 +11,10 @@ The wall is drawn as a sum of separable terms, ``I(e, u) = sum_k row_k(e) * col_
   band on either side; its ripples, lines across the bead, are one more term
   ``bead(e) * ripple(u)``;
 - deposits and scale are low-frequency value noise on lattices fixed to the wall
-  (30 mm and 8 mm cells, smoothstep interpolation), each the product of an
-  interpolation matrix along e, the seeded node values, and one along u.
+  (blotches on 30 mm cells, mottling on 8 mm cells, and ash streaks running down
+  the tubes on cells 2.5 mm across by 45 mm along; smoothstep interpolation), each
+  the product of an interpolation matrix along e, the seeded node values, and one
+  along u.
 
 The image is ``S * (1 + T)``: ``S``, the shading of tubes, fins and welds, is a sum of
 a few rank-1 terms, and ``T``, the texture, a product of a (H x n) and an (n x W)
@@ -46,8 +48,12 @@ WELD_RIPPLE_PITCH_MM = 1.3
 WELD_RIPPLE_DEPTH = 0.06
 HEAT_TINT_WIDTH_MM = 6.0
 HEAT_TINT_DEPTH = 0.18
-# (cell mm, amplitude): deposits in blotches of a few cm, with a finer mottling.
-TEXTURE_OCTAVES = ((30.0, 0.20), (8.0, 0.12))
+# (cell along u mm, cell along the elevation mm, amplitude): deposits in blotches of a
+# few cm and a finer mottling, and streaks of ash down the tubes. A texture's rank is
+# the number of lattice rows a picture spans, so long cells along the elevation are
+# cheap: the streaks are rendered at every pose of an exposure, the others at one.
+TEXTURE_OCTAVES = ((30.0, 30.0, 0.20), (8.0, 8.0, 0.12))
+STREAK_OCTAVE = (2.5, 45.0, 0.10)
 
 
 def hash_unit(i: NDArray[np.int64], j: NDArray[np.int64], salt: int) -> F64:

@@ -91,3 +91,25 @@ def test_poses_are_checked(demo_scene: WallScene) -> None:
     for bad in ([], [[1.0, 2.0, 3.0]], [[np.nan, 1.0]], "here"):
         with pytest.raises(InputError, match="poses_mm"):
             render_capture(demo_scene, camera, bad, seed=0)
+
+
+@pytest.mark.parametrize("velocity", [(200.0, 0.0), (120.0, 160.0), (0.0, 300.0)])
+def test_the_fast_exposure_is_the_average_of_its_poses(
+    demo_scene: WallScene, velocity: tuple[float, float]
+) -> None:
+    """Against the definition: each pose rendered alone, averaged with the same weights.
+
+    The differences are the deposits' blotches drawn at the mean pose and the defects'
+    bilinear sub-pixel shifts: a few grey levels at most, a few hundredths on average.
+    """
+    from app.camera import exposure_weights, render_exposure
+
+    camera = CameraSpec(read_noise=0.0)
+    poses = _moving((1000.0, 700.0), velocity, camera, 10)
+    weights = exposure_weights(len(poses))
+    brute = sum(
+        w * render_exposure(demo_scene, camera, p[None])
+        for w, p in zip(weights, poses, strict=True)
+    )
+    diff = np.abs(render_exposure(demo_scene, camera, poses) - brute)
+    assert diff.mean() < 0.1 and diff.max() < 10.0

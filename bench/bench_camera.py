@@ -1,7 +1,10 @@
 """Capture render time: a 1280 x 960 picture of the demo wall, at rest and moving.
 
 Run: ``.venv/bin/python bench/bench_camera.py`` (about a minute). Prints the table
-in ``docs/camera.md``.
+in ``docs/camera.md``. ``--samples`` writes its pictures instead:
+``docs/screenshots/camera_sample.png`` (waypoint 2 of the paper mission at rest) and
+``docs/screenshots/camera_blur.png`` (a crop of waypoint 3 at rest, and moving at
+200 mm/s during the exposure).
 
 Cases, each rendered REPEAT times after one warm-up, with the default camera
 (``missions/robot.json``) over the demo wall (``missions/wall_defects.json``) at
@@ -13,11 +16,12 @@ the paper mission's waypoint 3 (tube 79 on the butt weld; two defects in view):
   with another: the slowest case of the render).
 
 ``render_capture`` is timed whole (render, noise, 8-bit rounding, Laplacian, the
-footprint); ``encode_png`` and ``store_png`` (fsync included) separately. Each
-case runs in a child process twice: with OpenBLAS's default threads and with
-``OPENBLAS_NUM_THREADS=1`` (set before numpy is imported; a render worker process
-should be started so). Wall time waits for other work on a shared machine, so the
-process CPU time is given beside it, and the load average before and after.
+footprint); ``encode_png`` and ``store_png`` (fsync included) separately. The
+render always runs its BLAS on one thread (``app.camera.blas``, thread-local);
+each case runs in a child process twice, with ``OPENBLAS_NUM_THREADS`` unset and
+set to 1, to show that the process-wide setting no longer matters. Wall time waits
+for other work on a shared machine, so the process CPU time is given beside it,
+and the load average before and after.
 """
 
 from __future__ import annotations
@@ -104,14 +108,14 @@ def main() -> None:
     )
     print(f"{REPEAT} captures per case, 1280 x 960, default camera, demo wall at waypoint 3\n")
     print(
-        "| case | BLAS threads | median ms | p90 ms | CPU median ms | blur px "
+        "| case | OPENBLAS_NUM_THREADS | median ms | p90 ms | CPU median ms | blur px "
         "| PNG encode ms | store ms | PNG KiB |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for case in CASES:
         for one_thread in (False, True):
             r = run(case, one_thread)
-            threads = "1" if one_thread else "default"
+            threads = "1" if one_thread else "unset"
             print(
                 f"| {case} | {threads} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} "
                 f"| {r['cpu_median_ms']:.1f} | {r['blur_px']:.1f} | {r['png_median_ms']:.1f} "
@@ -120,8 +124,37 @@ def main() -> None:
     print("\nload average after " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
+def samples() -> None:
+    import numpy as np
+
+    from app.camera import WallScene, encode_png, render_capture
+    from cdpr_core import Plant, RobotConfig
+
+    plant = Plant.load(ROOT / "missions" / "plant.json")
+    camera = RobotConfig.load(ROOT / "missions" / "robot.json").camera
+    scene = WallScene.load(plant, ROOT / "missions" / "wall_defects.json")
+    out = ROOT / "docs" / "screenshots"
+    image, capture = render_capture(scene, camera, [(400.0, 1150.0)], seed=12)
+    (out / "camera_sample.png").write_bytes(encode_png(image))
+    print("camera_sample.png:", json.dumps(capture.to_dict()))
+    t = np.linspace(0.0, camera.exposure_s, 10)[:, None]
+    moving = np.array([1000.0, 700.0]) + t * np.array([120.0, 160.0])
+    rest, still = render_capture(scene, camera, [(1000.0, 700.0)], seed=12)
+    blurred, blur = render_capture(scene, camera, moving, seed=12)
+    crop = (slice(330, 630), slice(440, 840))  # the weld defect, 300 x 400 px
+    gap = np.full((300, 8), 255, dtype=np.uint8)
+    (out / "camera_blur.png").write_bytes(encode_png(np.hstack([rest[crop], gap, blurred[crop]])))
+    for name, c in (("at rest", still), ("moving", blur)):
+        print(
+            f"camera_blur.png {name}: blur {c.blur_px:.2f} px, sharp {c.sharp}, "
+            f"Laplacian variance {c.sharpness:.1f}"
+        )
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "--child":
         print(json.dumps(child(sys.argv[2])))
+    elif sys.argv[1:] == ["--samples"]:
+        samples()
     else:
         main()

@@ -15,6 +15,8 @@ import io
 import os
 import re
 import secrets
+import struct
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +28,7 @@ from cdpr_core import CdprError, InputError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CAPTURES_DIR = "captures"
-# zlib level 1: 3-4x faster than the default 6 on noisy sensor images, for ~5 % more bytes.
+# zlib level 1: 9x faster than level 6 on noisy sensor images, for 7 % more bytes.
 PNG_COMPRESS_LEVEL = 1
 _NAME = re.compile(r"[0-9a-f]{64}")
 
@@ -39,15 +41,40 @@ class CaptureCorruptError(CdprError):
     """A stored capture whose bytes no longer match its name."""
 
 
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+
 def encode_png(image: NDArray[np.uint8]) -> bytes:
-    """PNG bytes of an 8-bit grey (H, W) or RGB (H, W, 3) image; the same pixels, the same bytes."""
-    if image.dtype != np.uint8 or image.ndim not in (2, 3):
+    """PNG bytes of an 8-bit grey (H, W) or RGB (H, W, 3) image; the same pixels, the same bytes.
+
+    Written here rather than by Pillow: every row with the "Up" filter (the difference
+    to the row above, one numpy subtraction) and zlib level 1. On the noisy sensor
+    images that is as small as Pillow's best effort at level 1 and twice as fast
+    (docs/camera.md).
+    """
+    if image.dtype != np.uint8 or not (
+        image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)
+    ):
         raise InputError(
             f"must be uint8 (H, W) or (H, W, 3), not {image.dtype} {image.shape}", field="image"
         )
-    buffer = io.BytesIO()
-    Image.fromarray(image).save(buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
-    return buffer.getvalue()
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise InputError(f"must not be empty, not {image.shape}", field="image")
+    height, width = image.shape[:2]
+    rows = image.reshape(height, -1)
+    raw = np.empty((height, rows.shape[1] + 1), dtype=np.uint8)
+    raw[:, 0] = 2  # filter type Up
+    raw[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])  # wraps modulo 256, as PNG wants
+    colour = 0 if image.ndim == 2 else 2
+    header = struct.pack(">IIBBBBB", width, height, 8, colour, 0, 0, 0)
+    return (
+        PNG_SIGNATURE
+        + _chunk(b"IHDR", header)
+        + _chunk(b"IDAT", zlib.compress(raw.tobytes(), PNG_COMPRESS_LEVEL))
+        + _chunk(b"IEND", b"")
+    )
 
 
 def decode_png(data: bytes) -> NDArray[Any]:

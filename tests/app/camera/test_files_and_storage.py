@@ -166,3 +166,13 @@ def test_only_png_bytes_are_stored(tmp_path: Path) -> None:
         store_png(tmp_path, b"GIF89a...")
     with pytest.raises(InputError, match="must be uint8"):
         encode_png(np.zeros((4, 4), dtype=np.float32))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 5), (17, 2), (4, 6, 3), (1, 9, 3)])
+def test_the_png_encoder_round_trips_through_pillow(shape: tuple[int, ...]) -> None:
+    image = np.random.default_rng(len(shape)).integers(0, 256, shape, dtype=np.uint8)
+    assert np.array_equal(decode_png(encode_png(image)), image)
+    with pytest.raises(InputError, match="must"):
+        encode_png(np.zeros((0, 4), dtype=np.uint8))
+    with pytest.raises(InputError, match="must be uint8"):
+        encode_png(np.zeros((2, 2, 4), dtype=np.uint8))

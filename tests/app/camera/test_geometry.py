@@ -113,3 +113,21 @@ def test_the_capture_records_its_footprint(plant: Plant, demo_scene: WallScene) 
     assert capture.defects_in_view == ("D4", "D7")
     assert capture.position_error_mm == pytest.approx(0.5)
     assert capture.to_dict()["tubes"] == (78, 79, 80)
+
+
+def test_a_wall_numbered_right_to_left_is_drawn_from_its_own_numbers(plant: Plant) -> None:
+    from cdpr_core import RobotConfig, Station, wall_to_frame_mm
+
+    robot = RobotConfig.load(MISSIONS / "robot.json")
+    left = plant.with_station(
+        Station(wall="left", frame_origin_u_mm=3000.0, frame_origin_elevation_mm=31500.0), robot
+    )
+    scene = WallScene.load(left, MISSIONS / "wall_defects.json")
+    assert scene.features == () and scene.look.weld_elevations_mm == (32200.0,)
+    camera = CameraSpec(read_noise=0.0)
+    pose = wall_to_frame_mm(left, "left", 60, 32300.0)
+    image, capture = render_capture(scene, camera, [tuple(pose)], seed=0)
+    assert capture.place == "left · tube 60 · EL 32.300 m" and capture.tubes == (59, 60, 61)
+    profile = image.mean(axis=0)
+    half_pitch_px = int(38.1 / camera.mm_per_px)
+    assert profile[630:651].mean() > profile[640 + half_pitch_px] + 30  # crown, then fin

@@ -27,6 +27,9 @@ class RobotConfig(BaseModel):
     The default 2000 x 1500 mm frame is an assumption: the paper's Figure 1,
     which carries the size, is missing; its example path spans x 200..1800 mm,
     y 700..1300 mm, which this frame contains with a 200 mm border.
+
+    ``camera`` is the inspection camera (``cdpr_core.camera.CameraSpec``); a file
+    without it gets the default camera and lens.
     """
 
     model_config = ConfigDict(

@@ -11,10 +11,12 @@ looks at the wall point
 An exposure is the time average of the image over the poses it is given (samples of
 the platform's path, equally spaced in time from the start of the exposure to its
 end, averaged by the trapezoid rule). The wall is a sum of separable terms
-(``app.camera.wall``), so each pose is rendered *exactly* by evaluating its rows and
-columns, and the average of all poses is one matrix product: poses that share a y
-(or an x) share their rows (columns), so a capture at rest costs one pose. Features
-(defects, marks) are drawn in small patches, again at every pose.
+(``app.camera.wall``), so each pose's tubes, fins, welds and streaks are rendered
+*exactly* by evaluating its rows and columns, and the average of all poses is one
+matrix product: poses that share a y (or an x) share their rows (columns), so a
+capture at rest costs one pose. The deposits' blotches are drawn at the mean pose.
+Features (defects, marks) are drawn once in small patches and moved to each pose by
+a bilinear sub-pixel shift, over the wall rendered exactly at that pose.
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 
 FULL_SCALE_DN = 255.0
+# 10 s of exposure at 1 kHz: more poses than that is a caller's mistake, not a picture.
+MAX_POSES = 10_000
 
 
 @dataclass(frozen=True)
@@ -117,8 +121,10 @@ def check_poses(poses_mm: ArrayLike) -> F64:
         poses = np.asarray(poses_mm, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InputError(f"must be numbers: {exc}", field="poses_mm") from exc
-    if poses.ndim != 2 or poses.shape[1] != 2 or poses.shape[0] < 1:
-        raise InputError(f"must have shape (K, 2), K >= 1, not {poses.shape}", field="poses_mm")
+    if poses.ndim != 2 or poses.shape[1] != 2 or not 1 <= poses.shape[0] <= MAX_POSES:
+        raise InputError(
+            f"must have shape (K, 2), 1 <= K <= {MAX_POSES}, not {poses.shape}", field="poses_mm"
+        )
     if not np.isfinite(poses).all():
         raise InputError("must be finite (NaN or infinity found)", field="poses_mm")
     return poses

@@ -88,7 +88,7 @@ def test_poses_are_checked(demo_scene: WallScene) -> None:
     from cdpr_core import InputError
 
     camera = CameraSpec()
-    for bad in ([], [[1.0, 2.0, 3.0]], [[np.nan, 1.0]], "here"):
+    for bad in ([], [[1.0, 2.0, 3.0]], [[np.nan, 1.0]], "here", np.zeros((10_001, 2))):
         with pytest.raises(InputError, match="poses_mm"):
             render_capture(demo_scene, camera, bad, seed=0)
 

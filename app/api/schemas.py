@@ -286,6 +286,12 @@ class RunOut(BaseModel):
     started_at: str | None = Field(None, description="ISO 8601 UTC")
     ended_at: str | None = Field(None, description="ISO 8601 UTC")
     reason: str | None = Field(None, description="Why it ended or changed state, in words")
+    stopping: bool = Field(
+        False,
+        description="The run has ended but the platform is still coming to rest: a new "
+        "dispatch (409) and a fault reset wait until this is false; the run's events then "
+        "say 'at rest: the drive is free for the next run'",
+    )
 
 
 class RunList(BaseModel):

@@ -96,6 +96,7 @@ class _Run:
             started_at=self.started_at,
             ended_at=self.ended_at,
             reason=self.reason,
+            stopping=self.state not in ACTIVE_STATES,  # held after its end: coming to rest
         )
 
 
@@ -208,9 +209,19 @@ class Dispatcher:
         with self._lock:
             if self._active is not None:
                 run = self._active
-                what = "is still stopping" if run.state not in ACTIVE_STATES else f"is {run.state}"
+                if run.state not in ACTIVE_STATES:
+                    words = (
+                        f"run {run.run_id} has ended ({run.state}) but the platform is still "
+                        f"coming to rest (GET /api/v1/runs/{run.run_id} says stopping: true "
+                        "until it is): dispatch again once it is at rest"
+                    )
+                else:
+                    words = (
+                        f"run {run.run_id} is {run.state}: one run at a time; wait for it to "
+                        "end or abort it"
+                    )
                 raise ConflictError(
-                    f"run {run.run_id} {what}: one run at a time; wait for it to end or abort it",
+                    words,
                     run_id=run.run_id,
                 )
             self._check_plan(plan)
@@ -339,7 +350,15 @@ class Dispatcher:
             if latched:
                 self._estop_latched_at = None
                 log.warning("emergency stop acknowledged")
-            if not latched or self.drive.telemetry().state is DriveState.FAULT:
+            state = self.drive.telemetry().state
+            if state is DriveState.FAULT_REACTION_ACTIVE and not latched:
+                raise ConflictError(
+                    "the drive is still braking in its fault reaction: reset the fault once "
+                    "it is at rest (GET /api/v1/drive says state 'fault' then, in about a "
+                    "second)",
+                    drive_state=str(state),
+                )
+            if not latched or state is DriveState.FAULT:
                 self.drive.fault_reset()
 
     @property
@@ -808,6 +827,8 @@ class Dispatcher:
             if run.closing == "disable":
                 self.drive.disable()
                 self._record(run, "drive", "at rest: drive disabled", {})
+            else:  # a client that saw the run end (``stopping``) learns that it may go on
+                self._record(run, "drive", "at rest: the drive is free for the next run", {})
             self._release()
 
     def _complete(self, run: _Run, telemetry: DriveTelemetry) -> None:

@@ -42,6 +42,9 @@ class RunInfo:
     started_at: str | None
     ended_at: str | None
     reason: str | None
+    # Ended, but the platform is still coming to rest under the run's control: the next
+    # dispatch and a fault reset wait for it. Never stored: true only while it lasts.
+    stopping: bool = False
 
     @property
     def active(self) -> bool:

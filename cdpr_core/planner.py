@@ -199,6 +199,21 @@ def plan_id_for(mission: Mission, robot: RobotConfig) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 
+SMALL_COORDINATE_MM = 10.0  # no frame is 10 mm across: smaller everywhere reads as metres
+
+
+def _unit_warnings(waypoints: list[Waypoint]) -> list[str]:
+    """A mission in metres sent as millimetres (x 0.4, y 0.9) plans, and fails on tensions."""
+    if all(
+        abs(w.x_mm) < SMALL_COORDINATE_MM and abs(w.y_mm) < SMALL_COORDINATE_MM for w in waypoints
+    ):
+        return [
+            f"every coordinate is under {SMALL_COORDINATE_MM:g} mm: did you mean millimetres? "
+            "(x_mm and y_mm are millimetres: 0.4 m is 400)"
+        ]
+    return []
+
+
 def _merge_duplicates(waypoints: list[Waypoint]) -> tuple[list[Waypoint], list[str]]:
     """Merge consecutive identical waypoints (a double click), keeping the longer dwell."""
     merged: list[Waypoint] = [waypoints[0]]
@@ -300,7 +315,7 @@ def plan_mission(
     """
     robot, warnings = _choose_robot(mission, robot)
     waypoints, merge_warnings = _merge_duplicates(list(mission.waypoints))
-    warnings += merge_warnings
+    warnings += merge_warnings + _unit_warnings(waypoints)
     rate = mission.control_rate_hz
     points = np.array([[w.x_mm, w.y_mm] for w in waypoints], dtype=np.float64)
     dwell = np.array([w.dwell_s for w in waypoints], dtype=np.float64)

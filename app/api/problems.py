@@ -146,11 +146,14 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(PlanningError)
     async def _planning(_: Request, exc: PlanningError) -> JSONResponse:
+        warnings = [] if exc.plan is None else list(exc.plan.warnings)
+        hint = "".join(f"; {w}" for w in warnings)  # e.g. a mission in metres, said up front
         return problem(
             422,
             "Mission is infeasible",
-            f"{len(exc.violations)} limit(s) broken; each is listed under 'violations'",
+            f"{len(exc.violations)} limit(s) broken; each is listed under 'violations'{hint}",
             violations=[v.to_dict() for v in exc.violations],
+            warnings=warnings,
         )
 
     @app.exception_handler(InputError)

@@ -54,6 +54,9 @@ class Problem(BaseModel):
     violations: list[dict[str, Any]] | None = Field(
         None, description="For an infeasible mission: every broken limit with its segment and time"
     )
+    warnings: list[str] | None = Field(
+        None, description="For an infeasible mission: what looked wrong besides the limits"
+    )
 
 
 class MissionIn(Mission):

@@ -100,9 +100,10 @@ class PlanService:
         plan = self._touch(plan_id)
         if plan is None:
             raise NotFoundError(
-                f"no plan with id '{plan_id}' is held (plans are kept for the last "
-                f"{self._size} missions planned, {self.max_bytes / 1e6:,.0f} MB at most): "
-                "POST /api/v1/plans to plan it again"
+                f"no plan with id '{plan_id}' is held: plans live in the console's memory, "
+                f"for the last {self._size} missions planned ({self.max_bytes / 1e6:,.0f} MB "
+                "at most), and a restart of the console forgets them all. POST /api/v1/plans "
+                "with its mission plans it again, under the same id"
             )
         return plan
 

@@ -76,3 +76,16 @@ def test_a_reserved_name_to_plan_is_refused_in_words(client: TestClient) -> None
         assert r.status_code == 422, r.text
         assert r.json()["title"] == "Invalid mission name"
         assert "reserved for the robot file" in r.json()["detail"]
+
+
+def test_a_mission_in_metres_is_warned_about_in_the_refusal(client: TestClient) -> None:
+    mission = {
+        "name": "in_metres",
+        "waypoints": [{"x_mm": 0.4, "y_mm": 0.9}, {"x_mm": 1.3, "y_mm": 1.05}],
+        "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+    }
+    r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
+    assert r.status_code == 422
+    problem = r.json()
+    assert "did you mean millimetres?" in problem["detail"]
+    assert any("under 10 mm" in w for w in problem["warnings"])

@@ -35,7 +35,7 @@ from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
 from app.runs.store import Retention
 from app.services import Services
-from app.settings import Settings
+from app.settings import EXAMPLES_DIR, Settings
 from cdpr_core import RobotConfig
 from cdpr_core.allocator import tune_allocator
 
@@ -68,7 +68,7 @@ def build_services(settings: Settings) -> Services:
         settings=settings,
         robot=robot,
         tokens=tokens,
-        missions=MissionStore(settings.missions_dir),
+        missions=MissionStore(settings.user_missions_dir, examples=EXAMPLES_DIR),
         plans=PlanService(
             robot,
             settings.plan_cache_size,

@@ -9,6 +9,8 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 Role = Literal["viewer", "operator"]
+# The shipped examples and the default robot file: the repository's missions/ folder.
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "missions"
 
 
 class Settings(BaseSettings):
@@ -22,9 +24,16 @@ class Settings(BaseSettings):
         8081, ge=0, le=65535, description="3D scene port (loopback only; 0 picks a free one)"
     )
     data_dir: Path = Field(Path("data"), description="Run database and token file")
-    missions_dir: Path = Field(Path("missions"), description="Mission files and robot.json")
+    missions_dir: Path | None = Field(
+        None,
+        description="The operators' mission files (default: data_dir/missions); the examples "
+        "shipped in the repository's missions/ are listed beside them, read-only. A robot.json "
+        "in this folder is the robot file",
+    )
     robot_file: Path | None = Field(
-        None, description="Robot file (default: missions_dir/robot.json)"
+        None,
+        description="Robot file (default: missions_dir/robot.json when that exists, else the "
+        "shipped missions/robot.json)",
     )
     api_tokens: dict[str, Role] = Field(
         default_factory=dict,
@@ -73,8 +82,16 @@ class Settings(BaseSettings):
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
 
     @property
+    def user_missions_dir(self) -> Path:
+        """Where saved missions go: user data, not the git-tracked examples folder."""
+        return self.missions_dir or self.data_dir / "missions"
+
+    @property
     def robot_path(self) -> Path:
-        return self.robot_file or self.missions_dir / "robot.json"
+        if self.robot_file is not None:
+            return self.robot_file
+        own = self.user_missions_dir / "robot.json"
+        return own if own.is_file() else EXAMPLES_DIR / "robot.json"
 
     @property
     def database_path(self) -> Path:

@@ -45,6 +45,7 @@ def _out(entry: MissionEntry, response: Response) -> MissionOut:
         modified_at=entry.modified_at,
         mission=entry.mission,
         error=entry.error,
+        read_only=entry.read_only,
     )
 
 
@@ -59,6 +60,7 @@ def list_missions(services: ServicesDep, _: Viewer) -> MissionList:
                 modified_at=e.modified_at,
                 mission=e.mission,
                 error=e.error,
+                read_only=e.read_only,
             )
             for e in entries
         ]

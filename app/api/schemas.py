@@ -92,6 +92,11 @@ class MissionOut(BaseModel):
     modified_at: str = Field(description="Last write, ISO 8601 UTC")
     mission: Mission | None = Field(description="The mission, or null when the file is invalid")
     error: str | None = Field(None, description="Why the file is not a valid mission, if it is not")
+    read_only: bool = Field(
+        False,
+        description="An example shipped with the console: it cannot be replaced or deleted; "
+        "save a copy under another name",
+    )
 
 
 class MissionList(BaseModel):

@@ -57,19 +57,25 @@ class MissionEntry:
     modified_at: str
     mission: Mission | None
     error: str | None = None
+    read_only: bool = False  # an example shipped with the console: copy it to change it
 
 
 class MissionStore:
-    """Thread-safe CRUD over ``<folder>/<name>.json``."""
+    """Thread-safe CRUD over ``<folder>/<name>.json``, the operators' own missions, with the
+    examples shipped in ``examples`` listed beside them, read-only (a mission of the same
+    name in ``folder`` hides its example)."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, examples: Path | None = None) -> None:
         self.folder = folder
+        self.examples = (
+            None if examples is None or examples.resolve() == folder.resolve() else examples
+        )
         folder.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
-        # Parsed files by name with the (mtime, ctime, size, inode) they were read at, so that
+        # Parsed files by path with the (mtime, ctime, size, inode) they were read at, so that
         # a listing re-reads and re-validates only the files that changed (a save renames a
         # new file in: a new inode). Entries are shared: read-only (Mission is frozen).
-        self._parsed: dict[str, tuple[tuple[int, int, int, int], MissionEntry]] = {}
+        self._parsed: dict[Path, tuple[tuple[int, int, int, int], MissionEntry]] = {}
         self.swept = self._sweep_temporaries()
 
     def _sweep_temporaries(self) -> list[str]:
@@ -87,10 +93,17 @@ class MissionStore:
     def _path(self, name: str) -> Path:
         return self.folder / f"{validate_mission_name(name)}.json"
 
-    def _entry(self, path: Path) -> MissionEntry:
+    def _example(self, name: str) -> Path | None:
+        """The shipped example of that name, when there is one and no own mission hides it."""
+        if self.examples is None:
+            return None
+        path = self.examples / f"{validate_mission_name(name)}.json"
+        return path if path.is_file() else None
+
+    def _entry(self, path: Path, read_only: bool = False) -> MissionEntry:
         stat = path.stat()  # before the read: a change in between is re-read next time
         seen = (stat.st_mtime_ns, stat.st_ctime_ns, stat.st_size, stat.st_ino)
-        cached = self._parsed.get(path.name)
+        cached = self._parsed.get(path)
         if cached is not None and cached[0] == seen:
             return cached[1]
         raw = path.read_bytes()
@@ -99,28 +112,48 @@ class MissionStore:
             mission, error = Mission.load(path), None
         except MissionFileError as exc:
             mission, error = None, str(exc)
-        entry = MissionEntry(path.stem, version_of(raw), modified, mission, error)
-        self._parsed[path.name] = (seen, entry)
+        entry = MissionEntry(path.stem, version_of(raw), modified, mission, error, read_only)
+        self._parsed[path] = (seen, entry)
         return entry
 
+    @staticmethod
+    def _files(folder: Path) -> dict[str, Path]:
+        return {
+            path.stem: path
+            for path in sorted(folder.glob("*.json"))
+            if path.stem.lower() not in RESERVED and NAME_PATTERN.fullmatch(path.stem)
+        }
+
     def list(self) -> list[MissionEntry]:
-        """Every mission file, valid or not (an invalid one says why), sorted by name."""
-        entries = []
-        for path in sorted(self.folder.glob("*.json")):
-            if path.stem.lower() in RESERVED or not NAME_PATTERN.fullmatch(path.stem):
-                continue
-            entries.append(self._entry(path))
-        return entries
+        """Every mission file, valid or not (an invalid one says why), sorted by name; the
+        examples not hidden by an own mission of the same name are marked read-only."""
+        own = self._files(self.folder)
+        examples = {} if self.examples is None else self._files(self.examples)
+        entries = [self._entry(path) for path in own.values()]
+        entries += [self._entry(p, read_only=True) for n, p in examples.items() if n not in own]
+        return sorted(entries, key=lambda e: e.name)
 
     def get(self, name: str) -> MissionEntry:
         path = self._path(name)
-        if not path.exists():
+        if path.exists():
+            return self._entry(path)
+        example = self._example(name)
+        if example is None:
             raise NotFoundError(f"no mission named '{name}'")
-        return self._entry(path)
+        return self._entry(example, read_only=True)
+
+    def _refuse_example(self, name: str) -> None:
+        if not self._path(name).exists() and self._example(name) is not None:
+            raise ConflictError(
+                f"'{name}' is an example shipped with the console and cannot be changed here: "
+                "save your copy under another name",
+                field="name",
+            )
 
     def create(self, mission: Mission) -> MissionEntry:
         path = self._path(mission.name)
         with self._lock:
+            self._refuse_example(mission.name)
             if path.exists():
                 raise ConflictError(
                     f"a mission named '{mission.name}' exists already: PUT it with its version "
@@ -136,6 +169,7 @@ class MissionStore:
                 f"the body's name '{mission.name}' differs from the path's '{name}'", field="name"
             )
         with self._lock:
+            self._refuse_example(name)
             self._check_version(path, name, if_match)
             atomic_write_text(path, mission.to_json() + "\n")
             return self._entry(path)
@@ -143,9 +177,10 @@ class MissionStore:
     def delete(self, name: str, if_match: str | None) -> None:
         path = self._path(name)
         with self._lock:
+            self._refuse_example(name)
             self._check_version(path, name, if_match)
             path.unlink()
-            self._parsed.pop(path.name, None)
+            self._parsed.pop(path, None)
 
     def _check_version(self, path: Path, name: str, if_match: str | None) -> None:
         if not path.exists():

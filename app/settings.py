@@ -19,7 +19,11 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Interface the HTTP server listens on")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port")
     viser_port: int = Field(
-        8081, ge=0, le=65535, description="3D scene port (loopback only; 0 picks a free one)"
+        0,
+        ge=0,
+        le=65535,
+        description="3D scene port (loopback only, admits only the console's proxy); "
+        "0, the default, picks a free one each start",
     )
     data_dir: Path = Field(Path("data"), description="Run database and token file")
     missions_dir: Path = Field(Path("missions"), description="Mission files and robot.json")

@@ -3,7 +3,9 @@
 
 The scene is viser's prebuilt client page, served here; it opens its WebSocket on its own
 URL (``ws://<host>/scene``), which this router proxies to viser's loopback-only port,
-passing the ``viser-v<version>`` subprotocol through. The operator opens one port.
+passing the ``viser-v<version>`` subprotocol through. The operator opens one port. viser's
+port admits only this proxy: it sends the scene's per-start key, which no browser can send
+(app/scene/gate.py).
 
 Authentication: ``POST /login`` checks a token and sets it as the ``cdpr_token`` cookie
 (http-only, SameSite=Strict, Secure off loopback), which the REST API and the scene accept.
@@ -187,6 +189,8 @@ async def scene_socket(websocket: WebSocket) -> None:
     try:
         upstream = await connect(
             upstream_url,
+            # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
+            additional_headers=services.scene.upstream_headers,
             subprotocols=[protocol],
             compression=None,
             max_size=UPSTREAM_MAX_BYTES,

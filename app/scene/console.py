@@ -3,7 +3,8 @@ the shared draft mission, the animation and the live feed.
 
 It runs in the console's process and calls the same services as the REST API, so a mission
 saved over REST opens here and a run dispatched here shows over REST. viser listens on
-loopback only; the console's pages router serves its client and proxies its WebSocket.
+loopback only; the console's pages router serves its client and proxies its WebSocket. viser's
+port admits only that proxy: each start makes a secret key the proxy sends (app/scene/gate.py).
 
 Every operator action (a click, a button) is a method taking the client that acted; a
 refused action tells that client why in a notification. Drive faults and run endings are
@@ -27,6 +28,7 @@ import numpy as np
 import viser
 
 from app.errors import AppError, ConflictError, NotFoundError
+from app.scene import gate
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
 from app.scene.live import LiveFeed, LiveState
@@ -124,14 +126,21 @@ class Scene:
         self._lists_shown: tuple[list[str], list[str]] = ([], [])
         self._watch: RunWatch | None = None
         self._told_all: deque[dict[str, str]] = deque(maxlen=TOLD_KEPT)
+        self._key: str | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------
 
     def start(self) -> None:
         """Start viser on loopback, draw the wall and the panel, start the feeds."""
         settings = self.services.settings
+        self._key = gate.new_key()  # before viser listens: its port admits only this key
         server = viser.ViserServer(host=LOOPBACK, port=settings.viser_port, verbose=False)
         self._server = server
+        try:
+            gate.verify_refuses(server.get_port())
+        except RuntimeError:
+            self.stop()
+            raise
         self._view = WallView(server, self.robot)
         workspace = workspace_map(self.robot, self._resolution_mm)
         top_n = self._view.show_workspace(workspace)
@@ -161,12 +170,22 @@ class Scene:
         if self._server is not None:
             self._server.stop()
             self._server = None
+        if self._key is not None:
+            gate.forget(self._key)
+            self._key = None
 
     @property
     def port(self) -> int:
         if self._server is None:
             raise RuntimeError("the scene is not started")
         return self._server.get_port()
+
+    @property
+    def upstream_headers(self) -> dict[str, str]:
+        """What the console's proxy sends on its handshake to viser's port (the key)."""
+        if self._key is None:
+            raise RuntimeError("the scene is not started")
+        return {gate.KEY_HEADER: self._key}
 
     def client_html(self, gzipped: bool = False) -> bytes:
         """viser's client page (about 800 kB), read and gzipped once."""

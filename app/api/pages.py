@@ -24,6 +24,7 @@ from urllib.parse import urlsplit
 from fastapi import APIRouter, Request, Response, WebSocket
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.websockets import WebSocketDisconnect, WebSocketState
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
@@ -221,6 +222,9 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
             else:
                 await websocket.send_text(data)
 
+    # Either side going away is the normal end of a scene session (a closed tab, a dropped
+    # network, a stopped scene): each of these errors only says which side went first.
+    gone = (asyncio.CancelledError, ConnectionClosed, WebSocketDisconnect, RuntimeError, OSError)
     tasks = [asyncio.create_task(browser_to_viser()), asyncio.create_task(viser_to_browser())]
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -228,9 +232,8 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
         for task in tasks:
             task.cancel()
         for task in tasks:
-            with contextlib.suppress(
-                asyncio.CancelledError, ConnectionClosed, RuntimeError, OSError
-            ):
+            with contextlib.suppress(*gone):
                 await task
-        with contextlib.suppress(RuntimeError, ConnectionClosed, OSError):
-            await websocket.close()
+        if websocket.client_state is not WebSocketState.DISCONNECTED:
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+                await websocket.close()

@@ -38,6 +38,7 @@ from app.scene.plots import length_plot, speed_plot, tension_plot
 from app.scene.summary import (
     bad_segments,
     plan_summary_md,
+    replay_md,
     waypoint_table_md,
 )
 from app.scene.units import ClickError
@@ -613,9 +614,7 @@ class Scene:
         self._show_preview(Preview(plan, f"run {run.run_id}"), track)
         self.view.show_replayed_path(measured[:, 1:])
         self.panel.show_replay_info(
-            f"Replaying run `{run.run_id[:8]}` of `{run.mission_name}`: {run.state}"
-            + (f" ({run.reason})" if run.reason else "")
-            + f"; {measured.shape[0]} measured samples (blue) over the planned path (black)."
+            replay_md(run.run_id, run.mission_name, run.state, run.reason, measured.shape[0])
         )
         self._player.play()
 

@@ -1,5 +1,7 @@
 """What the side panel says, in words: the waypoint table, the plan summary, the drive and
-run state, a run's events. Markdown (GFM tables) built from plain values."""
+run state, a run's events, a replay. Markdown (GFM tables) built from plain values; every
+text that is not the console's own goes through ``md_text`` (app/scene/text.py), so no label
+or name can become markup in the panel."""
 
 from __future__ import annotations
 
@@ -8,26 +10,23 @@ from typing import Any
 
 from app.scene.draft import DraftState
 from app.scene.live import LiveState
+from app.scene.text import md_text
 from cdpr_core import Plan, Violation
 
 MAX_TABLE_ROWS = 60
 MAX_EVENTS = 30
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
 def waypoint_table_md(state: DraftState, selected: int | None) -> str:
     n = len(state.waypoints)
-    head = f"**Draft mission:** `{_cell(state.name)}` — {n} waypoint{'s' if n != 1 else ''}"
+    head = f"**Draft mission:** {md_text(state.name)} — {n} waypoint{'s' if n != 1 else ''}"
     if not n:
         return head + "\n\nClick the wall inside the shaded feasible area to add a defect."
     rows = ["| # | label | x (mm) | y (mm) | dwell (s) |", "|---:|---|---:|---:|---:|"]
     for i, w in enumerate(state.waypoints[:MAX_TABLE_ROWS]):
         mark = "▶ " if i == selected else ""
         rows.append(
-            f"| {mark}{i + 1} | {_cell(w.label)} | {w.x_mm:.1f} | {w.y_mm:.1f} | {w.dwell_s:g} |"
+            f"| {mark}{i + 1} | {md_text(w.label)} | {w.x_mm:.1f} | {w.y_mm:.1f} | {w.dwell_s:g} |"
         )
     if n > MAX_TABLE_ROWS:
         rows.append(f"| … | {n - MAX_TABLE_ROWS} more | | | |")
@@ -50,7 +49,7 @@ def plan_summary_md(plan: Plan, stale: bool = False) -> str:
         else f"**Infeasible**: {len(plan.violations)} limit(s) broken (red in the scene)"
     )
     lines = [
-        f"**Plan** `{plan.plan_id[:12]}` of `{_cell(plan.mission.name)}` — {verdict}",
+        f"**Plan** `{plan.plan_id[:12]}` of {md_text(plan.mission.name)} — {verdict}",
         "",
         "| | |",
         "|---|---:|",
@@ -67,11 +66,11 @@ def plan_summary_md(plan: Plan, stale: bool = False) -> str:
         lines.insert(1, "\n*The draft changed since this plan: plan again before dispatching.*")
     if plan.violations:
         lines += ["", "**Violations**", ""]
-        lines += [f"- {_cell(v.message)}" for v in plan.violations[:20]]
+        lines += [f"- {md_text(v.message)}" for v in plan.violations[:20]]
         if len(plan.violations) > 20:
             lines.append(f"- … and {len(plan.violations) - 20} more")
     if plan.warnings:
-        lines += ["", "**Warnings**", ""] + [f"- {_cell(w)}" for w in plan.warnings[:10]]
+        lines += ["", "**Warnings**", ""] + [f"- {md_text(w)}" for w in plan.warnings[:10]]
     return "\n".join(lines)
 
 
@@ -96,10 +95,10 @@ def live_md(live: LiveState) -> str:
         f"**Drive:** `{live.drive_state}` ({homed}) — platform {where} — {tension}",
     ]
     if live.fault:
-        lines.append(f"**Fault:** {_cell(live.fault)}")
+        lines.append(f"**Fault:** {md_text(live.fault)}")
     if live.run_id:
         pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
-        name = f" `{_cell(live.mission_name)}`" if live.mission_name else ""
+        name = f" of {md_text(live.mission_name)}" if live.mission_name else ""
         lines.append(f"**Run** `{live.run_id}`{name}: `{live.run_state}`{pct}")
     else:
         lines.append("**Run:** none")
@@ -111,7 +110,27 @@ def event_words(event: Mapping[str, Any]) -> str:
     when = f"{t:8.2f} s" if isinstance(t, int | float) else str(event.get("at", ""))
     kind = event.get("kind") or event.get("type") or ""
     message = event.get("message") or event.get("detail") or ""
-    return f"`{when}` **{_cell(str(kind))}** {_cell(str(message))}"
+    return f"`{when}` **{md_text(kind)}** {md_text(message)}"
+
+
+def status_md(draft_name: str, live: LiveState) -> str:
+    """The one line over the emergency stop: the draft, the drive, the run."""
+    run = "no run"
+    if live.run_id:
+        pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
+        run = f"run `{live.run_state}`{pct}"
+    fault = " — **FAULT**" if live.fault else ""
+    return f"Draft **{md_text(draft_name)}** · drive `{live.drive_state}` · {run}{fault}"
+
+
+def replay_md(
+    run_id: str, mission_name: str, state: str, reason: str | None, n_samples: int
+) -> str:
+    why = f" ({md_text(reason)})" if reason else ""
+    return (
+        f"Replaying run `{run_id[:8]}` of {md_text(mission_name)}: {md_text(state)}{why}; "
+        f"{n_samples} measured samples (blue) over the planned path (black)."
+    )
 
 
 def events_md(run_id: str | None, events: Sequence[Mapping[str, Any]]) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 from app.errors import AppError
 from app.scene.live import LiveState
 from app.scene.panel import ControlPanel
-from app.scene.summary import events_md, live_md
+from app.scene.summary import events_md, live_md, status_md
 from app.scene.view import WallView
 
 TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
@@ -88,16 +88,8 @@ class RunWatch:
                  progress, where, self._draft_name())  # fmt: skip
         if shown != self._shown:
             self._shown = shown
-            self._panel.show_live(self._status_md(live), live_md(live), live.progress)
+            self._panel.show_live(status_md(self._draft_name(), live), live_md(live), live.progress)
         self._tell_changes(live)
-
-    def _status_md(self, live: LiveState) -> str:
-        run = "no run"
-        if live.run_id:
-            pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
-            run = f"run `{live.run_state}`{pct}"
-        fault = " — **FAULT**" if live.fault else ""
-        return f"Draft **{self._draft_name()}** · drive `{live.drive_state}` · {run}{fault}"
 
     def _update_trail(self, live: LiveState) -> None:
         with self._lock:

@@ -40,7 +40,7 @@ def open_scene(console: Console) -> ClientConnection:
 
 
 def gone(console: Console) -> bool:
-    return console.scene_state()["clients"] == []
+    return not console.scene_state()["clients"]
 
 
 def test_a_closed_tab_leaves_no_traceback(console: Console) -> None:

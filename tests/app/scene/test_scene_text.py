@@ -52,7 +52,8 @@ DANGEROUS = [
 def render(markdown: str) -> str:
     """Markdown to HTML as viser's client parses it: CommonMark, raw HTML, GFM tables."""
     parser = MarkdownIt("commonmark", {"html": True}).enable(["table", "strikethrough"])
-    return parser.render(markdown)
+    rendered: str = parser.render(markdown)
+    return rendered
 
 
 class _Tags(HTMLParser):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import re
 from pathlib import Path
 from typing import Any
@@ -52,6 +53,10 @@ MEDIA_TYPES = {
 # The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
 NO_CACHE = {"Cache-Control": "no-cache"}
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
+# The upstream handshake carries the scene's key, and websockets logs every header at debug:
+# this logger stays at INFO whatever the log level, so the key is never written out.
+UPSTREAM_LOG = logging.getLogger("cdpr.scene.upstream")
+UPSTREAM_LOG.setLevel(logging.INFO)
 
 
 class LoginIn(BaseModel):
@@ -197,6 +202,7 @@ async def scene_socket(websocket: WebSocket) -> None:
             max_size=UPSTREAM_MAX_BYTES,
             proxy=None,
             open_timeout=5,
+            logger=UPSTREAM_LOG,
         )
     except (OSError, InvalidHandshake, TimeoutError):
         await websocket.close(code=1011, reason="the 3D scene did not answer")

@@ -34,6 +34,10 @@ from websockets.http11 import Request, Response
 from websockets.sync.client import connect
 
 log = logging.getLogger("cdpr.scene")
+# viser's port's own websockets logger: at debug, websockets logs every handshake header, the
+# key among them; held at INFO so no log level setting can write the key out.
+PORT_LOG = logging.getLogger("cdpr.scene.port")
+PORT_LOG.setLevel(logging.INFO)
 
 KEY_HEADER = "X-Cdpr-Scene-Key"
 PROBE_HEADER = "X-Cdpr-Scene-Probe"  # the start-up self-check, logged quietly
@@ -104,6 +108,7 @@ class _GatedServe(ws_server.serve):
     def __init__(self, handler: Any, *args: Any, **kwargs: Any) -> None:
         if getattr(handler, "__module__", None) == VISER_HANDLER_MODULE:
             kwargs["process_request"] = _gated(kwargs.get("process_request"))
+            kwargs.setdefault("logger", PORT_LOG)
         super().__init__(handler, *args, **kwargs)
 
 

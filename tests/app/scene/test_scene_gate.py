@@ -6,6 +6,7 @@ would send."""
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -185,3 +186,20 @@ def test_other_websocket_servers_are_not_gated() -> None:
                 return str(reply)
 
     assert asyncio.run(round_trip()) == "hi"
+
+
+def test_the_key_is_never_logged_even_at_debug(
+    app_client: TestClient, caplog: pytest.LogCaptureFixture
+) -> None:
+    """websockets logs every handshake header at debug; the key must not be among them."""
+    scene = services_of(app_client).scene
+    key = scene.upstream_headers[gate.KEY_HEADER]
+    app_client.post("/login", json={"token": "op-token"})
+    headers = {"cookie": "cdpr_token=op-token", "origin": "http://testserver"}
+    with (
+        caplog.at_level(logging.DEBUG),
+        app_client.websocket_connect("/scene", subprotocols=[PROTOCOL], headers=headers) as ws,
+    ):
+        ws.receive_bytes()
+    assert caplog.records, "nothing was logged: the check below would prove nothing"
+    assert not [r for r in caplog.records if key in r.getMessage()]

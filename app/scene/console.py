@@ -139,8 +139,8 @@ class Scene:
         self._server = server
         try:
             gate.verify_refuses(server.get_port())
-        except RuntimeError:
-            self.stop()
+        except Exception:
+            self.stop()  # never leave an ungated port listening
             raise
         self._view = WallView(server, self.robot)
         workspace = workspace_map(self.robot, self._resolution_mm)

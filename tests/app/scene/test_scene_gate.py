@@ -203,3 +203,21 @@ def test_the_key_is_never_logged_even_at_debug(
         ws.receive_bytes()
     assert caplog.records, "nothing was logged: the check below would prove nothing"
     assert not [r for r in caplog.records if key in r.getMessage()]
+
+
+def test_the_start_up_probe_names_a_port_that_admits_anyone() -> None:
+    """What Scene.start raises if a viser version stops listening through the gated serve."""
+    import threading
+
+    from websockets.sync.server import ServerConnection, serve
+
+    def hold(connection: ServerConnection) -> None:
+        for _ in connection:  # until the probe closes
+            pass
+
+    with serve(hold, "127.0.0.1", 0) as open_server:
+        threading.Thread(target=open_server.serve_forever, daemon=True).start()
+        port = open_server.socket.getsockname()[1]
+        with pytest.raises(RuntimeError, match="admitted a client without the proxy's key"):
+            gate.verify_refuses(port)
+        open_server.shutdown()

@@ -3,7 +3,9 @@
 
 The scene is viser's prebuilt client page, served here; it opens its WebSocket on its own
 URL (``ws://<host>/scene``), which this router proxies to viser's loopback-only port,
-passing the ``viser-v<version>`` subprotocol through. The operator opens one port.
+passing the ``viser-v<version>`` subprotocol through. The operator opens one port. viser's
+port admits only this proxy: it sends the scene's per-start key, which no browser can send
+(app/scene/gate.py).
 
 Authentication: ``POST /login`` checks a token and sets it as the ``cdpr_token`` cookie
 (http-only, SameSite=Strict, Secure off loopback), which the REST API and the scene accept.
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import re
 from pathlib import Path
 from typing import Any
@@ -22,6 +25,7 @@ from urllib.parse import urlsplit
 from fastapi import APIRouter, Request, Response, WebSocket
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.websockets import WebSocketDisconnect, WebSocketState
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
@@ -49,6 +53,10 @@ MEDIA_TYPES = {
 # The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
 NO_CACHE = {"Cache-Control": "no-cache"}
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
+# The upstream handshake carries the scene's key, and websockets logs every header at debug:
+# this logger stays at INFO whatever the log level, so the key is never written out.
+UPSTREAM_LOG = logging.getLogger("cdpr.scene.upstream")
+UPSTREAM_LOG.setLevel(logging.INFO)
 
 
 class LoginIn(BaseModel):
@@ -187,11 +195,14 @@ async def scene_socket(websocket: WebSocket) -> None:
     try:
         upstream = await connect(
             upstream_url,
+            # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
+            additional_headers=services.scene.upstream_headers,
             subprotocols=[protocol],
             compression=None,
             max_size=UPSTREAM_MAX_BYTES,
             proxy=None,
             open_timeout=5,
+            logger=UPSTREAM_LOG,
         )
     except (OSError, InvalidHandshake, TimeoutError):
         await websocket.close(code=1011, reason="the 3D scene did not answer")
@@ -217,6 +228,9 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
             else:
                 await websocket.send_text(data)
 
+    # Either side going away is the normal end of a scene session (a closed tab, a dropped
+    # network, a stopped scene): each of these errors only says which side went first.
+    gone = (asyncio.CancelledError, ConnectionClosed, WebSocketDisconnect, RuntimeError, OSError)
     tasks = [asyncio.create_task(browser_to_viser()), asyncio.create_task(viser_to_browser())]
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -224,9 +238,8 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
         for task in tasks:
             task.cancel()
         for task in tasks:
-            with contextlib.suppress(
-                asyncio.CancelledError, ConnectionClosed, RuntimeError, OSError
-            ):
+            with contextlib.suppress(*gone):
                 await task
-        with contextlib.suppress(RuntimeError, ConnectionClosed, OSError):
-            await websocket.close()
+        if websocket.client_state is not WebSocketState.DISCONNECTED:
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+                await websocket.close()

@@ -19,6 +19,7 @@ from typing import Any
 class AppError(Exception):
     status: int = 400
     title: str = "Bad request"
+    headers: dict[str, str] | None = None  # sent with the problem (e.g. Retry-After on a 429)
 
     def __init__(self, detail: str, *, status_override: int | None = None, **extra: Any) -> None:
         super().__init__(detail)

@@ -51,6 +51,41 @@ class Settings(BaseSettings):
         "realtime dispatcher loop for the interpreter (docs/load.md)",
     )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
+    # The HTTP boundary (docs/security.md): sign-in throttling, slow-request guards, TLS.
+    auth_failures_allowed: int = Field(
+        5,
+        ge=1,
+        le=1000,
+        description="Wrong tokens one client address may send before its attempts are slowed "
+        "down (429 with Retry-After); the emergency stop is never slowed down",
+    )
+    header_timeout_s: float = Field(
+        10.0, gt=0, le=600, description="Time a connection has to send a request's headers"
+    )
+    body_timeout_s: float = Field(
+        30.0, gt=0, le=3600, description="Time a request has to send its whole body"
+    )
+    max_connections: int = Field(
+        1000, ge=10, le=100_000, description="Open HTTP and WebSocket connections at most"
+    )
+    max_waiting_connections: int = Field(
+        200,
+        ge=1,
+        le=100_000,
+        description="Connections still sending their headers (or idle between requests) at "
+        "most; past it the oldest is closed, so a flood of slow clients cannot keep a fresh "
+        "request (the emergency stop) out",
+    )
+    tls: Literal["off", "self_signed"] = Field(
+        "off",
+        description="'self_signed' serves https with a certificate made on the first run in "
+        "data_dir/tls/ (ignored when tls_certfile is set)",
+    )
+    tls_certfile: Path | None = Field(None, description="PEM certificate (chain): serve https")
+    tls_keyfile: Path | None = Field(None, description="PEM private key of tls_certfile")
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
+        "info", description="The server's log level"
+    )
 
     @property
     def robot_path(self) -> Path:

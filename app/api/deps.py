@@ -1,4 +1,11 @@
-"""Dependencies for the routers: the services, and the caller's role from its bearer token."""
+"""Dependencies for the routers: the services, and the caller's role from its bearer token
+or the login cookie.
+
+Authentication is here once for every REST route: a throttled address is refused before
+its token is looked at (app.api.throttle), a wrong token counts against its address, and
+the login cookie only works for an unsafe method when the request comes from the
+console's own page (app.api.origin).
+"""
 
 from __future__ import annotations
 
@@ -6,11 +13,18 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.datastructures import Headers
 
+from app.api.origin import UNSAFE_METHODS, require_own_origin
+from app.api.throttle import FailureThrottle, throttle_of
+from app.auth import UnauthorizedError
 from app.services import Services
 from app.settings import Role
 
 _bearer = HTTPBearer(auto_error=False, description="A token from CDPR_API_TOKENS or data/api_token")
+COOKIE = "cdpr_token"  # the operator page's login cookie
+# Never held back by the sign-in throttle: stopping the robot must always work.
+ESTOP_PATH = "/api/v1/estop"
 
 
 # The dependencies are async on purpose: they only read memory, and a plain ``def`` would
@@ -25,20 +39,72 @@ ServicesDep = Annotated[Services, Depends(get_services)]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
 
-def _token(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str | None:
-    if credentials is not None:
-        return credentials.credentials
-    return request.cookies.get("cdpr_token")  # the operator page's login cookie
+def client_address(scope_client: tuple[str, int] | None) -> str:
+    return scope_client[0] if scope_client else "unknown"
+
+
+def throttle(state: object, services: Services) -> FailureThrottle:
+    return throttle_of(state, services.settings.auth_failures_allowed)
+
+
+def authenticate(
+    services: Services,
+    guard: FailureThrottle,
+    address: str,
+    token: str | None,
+    role: Role,
+    *,
+    exempt: bool = False,
+) -> Role:
+    """The token's role, if it has ``role``; a wrong token counts against ``address``.
+
+    A missing token is not a guess (a page before sign-in asks /session): it is refused
+    but not counted. ``exempt`` (the emergency stop) skips the wait, not the check.
+    """
+    if not exempt:
+        guard.check(address)
+    try:
+        have = services.tokens.require(token, role)
+    except UnauthorizedError:
+        if token is not None:
+            guard.failed(address)
+        raise
+    if have == "operator":
+        guard.forget(address)
+    return have
+
+
+def check_cookie_origin(method: str, scheme: str, headers: Headers) -> None:
+    """An unsafe request the cookie authenticates must come from the console's own page."""
+    if method.upper() in UNSAFE_METHODS:
+        require_own_origin(scheme, headers)
+
+
+async def _require(
+    request: Request, services: Services, credentials: HTTPAuthorizationCredentials | None,
+    role: Role,
+) -> Role:  # fmt: skip
+    token = credentials.credentials if credentials is not None else request.cookies.get(COOKIE)
+    if credentials is None and token is not None:
+        check_cookie_origin(request.method, request.url.scheme, request.headers)
+    return authenticate(
+        services,
+        throttle(request.app.state, services),
+        client_address(request.scope.get("client")),
+        token,
+        role,
+        exempt=request.url.path == ESTOP_PATH,
+    )
 
 
 async def require_viewer(request: Request, services: ServicesDep, credentials: Credentials) -> Role:
-    return services.tokens.require(_token(request, credentials), "viewer")
+    return await _require(request, services, credentials, "viewer")
 
 
 async def require_operator(
     request: Request, services: ServicesDep, credentials: Credentials
 ) -> Role:
-    return services.tokens.require(_token(request, credentials), "operator")
+    return await _require(request, services, credentials, "operator")
 
 
 Viewer = Annotated[Role, Depends(require_viewer)]

@@ -25,16 +25,24 @@ from pydantic import BaseModel, ConfigDict, Field
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import (
+    COOKIE,
+    Operator,
+    ServicesDep,
+    Viewer,
+    authenticate,
+    client_address,
+    throttle,
+)
+from app.api.origin import require_own_origin
 from app.api.schemas import Problem
 from app.auth import UnauthorizedError
-from app.errors import ForbiddenError, NotFoundError
+from app.errors import AppError, ForbiddenError, NotFoundError
 from app.services import Services
 
 router = APIRouter(tags=["console page"])
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
-COOKIE = "cdpr_token"
 COOKIE_MAX_AGE_S = 12 * 3600
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 STATIC_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}\.(html|js|css|svg|png|ico)$")
@@ -81,16 +89,53 @@ def static_file(name: str) -> FileResponse:
     return FileResponse(path, media_type=media, headers=NO_CACHE)
 
 
+class InsecureSignInError(AppError):
+    status = 403
+    title = "Sign-in needs https here"
+
+
+def _refuse_cookie_over_plain_http(request: Request) -> None:
+    """Off loopback the cookie is Secure: over plain http the browser would drop it, and the
+    page would loop back to its sign-in ("your session ended"). Say why, and what to do."""
+    host = request.url.hostname
+    if request.url.scheme == "https" or _is_loopback(host):
+        return
+    raise InsecureSignInError(
+        f"the console was opened over plain http at {str(host)[:100]!r}: off this machine the "
+        "browser keeps the sign-in cookie only over https. Start the console with "
+        "CDPR_TLS=self_signed (or CDPR_TLS_CERTFILE and CDPR_TLS_KEYFILE) and open its https "
+        "address, or sign in on the console's own machine at http://localhost. Scripts can "
+        "still send 'Authorization: Bearer <token>'"
+    )
+
+
+def _refuse_foreign_page(request: Request) -> None:
+    """A page of another origin may neither sign this browser in (with the attacker's token)
+    nor out. Tools send no Origin."""
+    if request.headers.get("origin") is not None or "sec-fetch-site" in request.headers:
+        require_own_origin(request.url.scheme, request.headers)
+
+
 @router.post(
     "/login",
     response_model=SessionOut,
     summary="Token -> http-only session cookie",
-    responses={401: {"model": Problem, "description": "The token is not valid"}},
+    responses={
+        401: {"model": Problem, "description": "The token is not valid"},
+        403: {"model": Problem, "description": "Another origin's page, or plain http off loopback"},
+        429: {"model": Problem, "description": "Too many wrong tokens from this address: wait"},
+    },
 )
 def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONResponse:
-    role = services.tokens.role_of(body.token)
-    if role is None:
-        raise UnauthorizedError("the token is not valid")
+    _refuse_foreign_page(request)
+    _refuse_cookie_over_plain_http(request)
+    role = authenticate(
+        services,
+        throttle(request.app.state, services),
+        client_address(request.scope.get("client")),
+        body.token,
+        "viewer",
+    )
     response = JSONResponse({"role": role})
     response.set_cookie(
         COOKIE,
@@ -107,6 +152,7 @@ def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONRespons
 
 @router.post("/logout", status_code=204, summary="Forget the session cookie")
 def logout(request: Request) -> Response:
+    _refuse_foreign_page(request)
     response = Response(status_code=204)
     response.delete_cookie(
         COOKIE,

@@ -9,6 +9,9 @@ import time
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+from app.api.deps import COOKIE, authenticate, client_address, throttle
+from app.api.origin import require_own_origin
+from app.api.throttle import TooManyFailuresError
 from app.auth import UnauthorizedError
 from app.errors import ForbiddenError
 from app.services import Services
@@ -47,22 +50,45 @@ def _frames(websocket: WebSocket) -> _Frames:
     return frames
 
 
-def _token(websocket: WebSocket) -> str | None:
+def _credential(websocket: WebSocket) -> tuple[str | None, bool]:
+    """The token, and whether it is the login cookie's."""
     header = websocket.headers.get("authorization", "")
     if header.lower().startswith("bearer "):
-        return header[7:].strip()
+        return header[7:].strip(), False
     # Browsers cannot set headers on a WebSocket: accept the query or the login cookie.
-    return websocket.query_params.get("token") or websocket.cookies.get("cdpr_token")
+    query = websocket.query_params.get("token")
+    if query:
+        return query, False
+    cookie = websocket.cookies.get(COOKIE)
+    return cookie, cookie is not None
+
+
+def _refusal(websocket: WebSocket, services: Services) -> str | None:
+    """None when the socket may open, else why not."""
+    token, from_cookie = _credential(websocket)
+    try:
+        if from_cookie:  # a page of another origin gets the cookie sent with its WebSocket
+            require_own_origin(websocket.url.scheme, websocket.headers)
+        authenticate(
+            services,
+            throttle(websocket.app.state, services),
+            client_address(websocket.scope.get("client")),
+            token,
+            "viewer",
+        )
+    except (UnauthorizedError, ForbiddenError, TooManyFailuresError) as exc:
+        return exc.detail
+    return None
 
 
 @router.websocket("/telemetry")
 async def telemetry(websocket: WebSocket) -> None:
-    """Frames of JSON at 25 Hz; authenticate with a Bearer header, ?token= or the cookie."""
+    """Frames of JSON at 25 Hz; authenticate with a Bearer header, ?token= or the cookie
+    (the cookie from the console's own page only)."""
     services: Services = websocket.app.state.services
-    try:
-        services.tokens.require(_token(websocket), "viewer")
-    except (UnauthorizedError, ForbiddenError) as exc:
-        await websocket.close(code=1008, reason=exc.detail[:120])
+    refusal = _refusal(websocket, services)
+    if refusal is not None:
+        await websocket.close(code=1008, reason=refusal[:120])
         return
     await websocket.accept()
     frames = _frames(websocket)

@@ -40,7 +40,13 @@ NEAR_MISSES = [OPERATOR[:-1], OPERATOR + "x", OPERATOR.upper(), " " + OPERATOR +
 
 @pytest.fixture
 def served(settings: Settings) -> Iterator[str]:
-    settings = settings.model_copy(update={"api_tokens": {OPERATOR: "operator", VIEWER: "viewer"}})
+    settings = settings.model_copy(
+        # many near misses on purpose: not slowed down here (test_auth_throttle.py is for that)
+        update={
+            "api_tokens": {OPERATOR: "operator", VIEWER: "viewer"},
+            "auth_failures_allowed": 100,
+        }
+    )
     # log_config=None: records propagate to the root logger, where caplog sees them
     with serving(create_app(settings), log_config=None, log_level="debug") as port:
         yield f"127.0.0.1:{port}"

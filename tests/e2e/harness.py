@@ -139,8 +139,7 @@ def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console
     log_path = workdir / "console.log"
     with log_path.open("w") as log:
         process = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "app.main:create_app", "--factory",
-             "--host", "127.0.0.1", "--port", str(port)],
+            [sys.executable, "-m", "app"],  # as `make run` starts it: host and port in env
             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
         )  # fmt: skip
         console = Console(f"http://127.0.0.1:{port}", data, log_path)

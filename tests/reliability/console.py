@@ -1,6 +1,6 @@
 """The real console in a subprocess, on temporary folders and a free loopback port.
 
-``.venv``'s python runs ``uvicorn app.main:create_app --factory`` with ``CDPR_*`` settings
+``.venv``'s python runs ``python -m app`` with ``CDPR_*`` settings
 (real-time clock, no scene), exactly as an installation would start it. The process is
 always killed when the ``running_console`` block ends, however it ends. Shared by the
 reliability tests and ``bench/crash_loop.py``; every wait is a bounded poll.
@@ -120,13 +120,13 @@ def running_console(work: Workdir, clock: str = "realtime") -> Iterator[Console]
         "CDPR_HOST": "127.0.0.1",
         "CDPR_PORT": str(port),
         "CDPR_ENABLE_SCENE": "false",
+        "CDPR_LOG_LEVEL": "warning",
         "PYTHONUNBUFFERED": "1",
     }
     log_path = work.root / f"console-{port}.log"
     with log_path.open("wb") as log:
         process = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "app.main:create_app", "--factory",
-             "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning"],
+            [sys.executable, "-m", "app"],  # as `make run` starts it: settings in env
             cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
         )  # fmt: skip
     console = Console(process, f"http://127.0.0.1:{port}", log_path)

@@ -8,6 +8,9 @@ passing the ``viser-v<version>`` subprotocol through. The operator opens one por
 Authentication: ``POST /login`` checks a token and sets it as the ``cdpr_token`` cookie
 (http-only, SameSite=Strict, Secure off loopback), which the REST API and the scene accept.
 The scene (page and WebSocket) needs the operator role: its panel moves the robot.
+Wrong tokens count against the sign-in throttle (app.api.throttle); another origin's page
+may not sign in or out (app.api.origin); over plain http off loopback, where the browser
+would drop the Secure cookie, the sign-in is refused with the reason (docs/http_boundary.md).
 """
 
 from __future__ import annotations

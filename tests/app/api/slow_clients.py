@@ -1,8 +1,8 @@
-"""A hostile crowd for the slow-request guards: the console started as ``python -m app`` in
-a subprocess (optionally under a low open-file limit), and many loopback connections that
-send half their headers, or a body one byte at a time, and never finish.
+"""The console started as ``python -m app`` in a subprocess (optionally under a low
+open-file limit, or serving https), and a hostile crowd for its slow-request guards: many
+loopback connections that send half their headers, or a body's first byte, and no more.
 
-Shared by tests/app/api/test_slow_flood.py and bench/slow_flood.py.
+Shared by tests/app/api/test_slow_flood.py, test_tls.py and bench/slow_flood.py.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import socket
+import ssl
 import subprocess
 import sys
 import time
@@ -38,6 +39,7 @@ class Served:
     port: int
     process: subprocess.Popen[bytes]
     log_path: Path
+    verify: ssl.SSLContext | bool = True  # https: trusts the console's own certificate
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
@@ -47,7 +49,8 @@ class Served:
 def console_process(
     workdir: Path, file_limit: int | None = None, **settings: str
 ) -> Iterator[Served]:
-    """``python -m app`` on a free loopback port, no scene, simulated clock; killed after."""
+    """``python -m app`` on a free loopback port, no scene, simulated clock; killed after.
+    With ``tls="self_signed"`` it serves https, and ``verify`` trusts its certificate."""
     missions, data = workdir / "missions", workdir / "data"
     missions.mkdir(parents=True, exist_ok=True)
     shutil.copy(ROOT / "missions" / "robot.json", missions / "robot.json")
@@ -71,14 +74,21 @@ def console_process(
     log_path = workdir / f"console-{port}.log"
     with log_path.open("wb") as log:
         process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=log, stderr=log)
-    served = Served(f"http://127.0.0.1:{port}", port, process, log_path)
+    tls = settings.get("tls") == "self_signed"
+    served = Served(f"{'https' if tls else 'http'}://127.0.0.1:{port}", port, process, log_path)
+    cert = data / "tls" / "cert.pem"
     try:
 
         def healthy() -> bool:
             if process.poll() is not None:
                 raise RuntimeError(f"the console exited at start:\n{served.log()}")
+            if tls and not isinstance(served.verify, ssl.SSLContext):
+                if not cert.is_file():
+                    return False
+                served.verify = ssl.create_default_context(cafile=cert)
+            url = served.base_url + "/api/v1/health"
             try:
-                return httpx.get(served.base_url + "/api/v1/health", timeout=5).status_code == 200
+                return httpx.get(url, timeout=5, verify=served.verify).status_code == 200
             except httpx.TransportError:
                 return False
 

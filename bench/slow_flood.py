@@ -64,9 +64,7 @@ def main() -> None:
         answered = sum(1 for status, _ in results if status == 202)
         print(f"estop during the flood: {answered} of {len(results)} answered 202")
         if times_ms:
-            print(
-                f"  median {statistics.median(times_ms):.1f} ms, worst {max(times_ms):.1f} ms"
-            )
+            print(f"  median {statistics.median(times_ms):.1f} ms, worst {max(times_ms):.1f} ms")
         closed = sum(1 for sock in crowd if closed_by_server(sock, 0.001) is not None)
         print(f"of the crowd, {closed} of {len(crowd)} connections had been closed by the server")
         close_all(crowd)

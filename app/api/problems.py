@@ -45,7 +45,8 @@ PATTERN_RULES = {  # a pattern a value did not match, said in words
 # Sent by the machinery around the handlers: (status, description, which operations).
 SHARED_PROBLEMS = (
     (401, "No token, or not a valid one", "secured"),
-    (403, "The token's role may not do this", "secured"),
+    (403, "The token's role may not do this, or the cookie came from another origin", "secured"),
+    (429, "Too many wrong tokens from this address: wait Retry-After seconds", "secured"),
     (400, "The body is not JSON, or nested too deeply", "body"),
     (413, "The body is over the size limit", "body"),
     (415, "The body is not sent as application/json", "body"),

@@ -123,7 +123,7 @@ def open_slow(port: int, count: int, opening: bytes) -> list[socket.socket]:
 def closed_by_server(sock: socket.socket, within_s: float) -> bytes | None:
     """What the server sent before closing ``sock`` (b"" for nothing), or None if it is
     still open after ``within_s``."""
-    sock.settimeout(0.5)
+    sock.settimeout(min(0.5, within_s))
     received = b""
     deadline = time.monotonic() + within_s
     while time.monotonic() < deadline:

@@ -86,7 +86,7 @@ def test_a_page_on_another_port_cannot_use_the_cookie(
             "the other page's attempts",
             lambda: (
                 (r := attacker.evaluate("window.result"))["posted"]
-                and r["closed"] is not None
+                and (r["closed"] is not None or r["frames"] > 0)
                 and r
             ),
         )

@@ -58,6 +58,9 @@ def main() -> None:
         port=settings.port,
         log_level=settings.log_level,
         http=guarded_protocol(limits),
+        # Served directly, behind no proxy: a local process could otherwise name any client
+        # address in X-Forwarded-For (trusted from loopback) and escape the sign-in throttle.
+        proxy_headers=False,
         ssl_certfile=certfile,
         ssl_keyfile=keyfile,
     )

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
+import httpx
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
@@ -14,6 +16,7 @@ from app.main import create_app
 from app.settings import Settings
 
 from .conftest import OPERATOR, VIEWER
+from .slow_clients import console_process
 
 GUESSER = ("10.0.0.66", 40000)
 OTHER = ("10.0.0.7", 40000)
@@ -118,3 +121,17 @@ def test_memory_is_bounded() -> None:
     for i in range(MAX_ADDRESSES + 50):
         throttle.failed(f"10.{i // 65536}.{i // 256 % 256}.{i % 256}")
     assert len(throttle._records) == MAX_ADDRESSES
+
+
+def test_a_forwarded_for_header_does_not_change_the_throttled_address(tmp_path: Path) -> None:
+    # uvicorn trusts X-Forwarded-For from loopback by default: a local guesser could name a
+    # new address per attempt. The console is served directly and trusts no such header.
+    with console_process(tmp_path) as served, httpx.Client(base_url=served.base_url) as http:
+        statuses = [
+            http.get(
+                "/api/v1/robot",
+                headers={"Authorization": f"Bearer guess-{i}", "X-Forwarded-For": f"10.9.0.{i}"},
+            ).status_code
+            for i in range(10)
+        ]
+    assert statuses[:5] == [401] * 5 and statuses[5:] == [429] * 5, statuses

@@ -12,8 +12,9 @@ and at a 1,024-file limit 1,100 of them kept ``POST /estop`` out. Here:
   or idle connections churns through itself, and a fresh client that sends its request at
   once (the emergency stop) is always let in and answered;
 - at most ``max_connections`` connections in all (the file limit less a reserve, when that
-  is lower): past it a new connection closes the oldest waiting one, or, when every
-  connection is busy with a request or a WebSocket, is closed itself.
+  is lower): past it a new connection closes the oldest slow one (waiting for headers,
+  else still sending a body), or, when every connection is busy with a request being
+  answered or a WebSocket, is closed itself.
 
 Start with ``python -m app`` (app/__main__.py builds the class from the settings), or
 ``uvicorn --http app.http_guard:GuardedHttpToolsProtocol`` for the default limits.
@@ -49,10 +50,12 @@ class HttpLimits:
 
 
 class _Waiting:
-    """One server's connections waiting for a request's headers, oldest first."""
+    """One server's slow connections, oldest first: those waiting for a request's headers
+    (``connections``), and those still sending a body (``receiving``)."""
 
     def __init__(self) -> None:
         self.connections: OrderedDict[GuardedHttpToolsProtocol, None] = OrderedDict()
+        self.receiving: OrderedDict[GuardedHttpToolsProtocol, None] = OrderedDict()
         self.evicted = 0
 
     def add(self, connection: GuardedHttpToolsProtocol, max_waiting: int) -> None:
@@ -61,16 +64,24 @@ class _Waiting:
         while len(self.connections) > max_waiting:
             self.evict_oldest()
 
-    def evict_oldest(self) -> bool:
-        if not self.connections:
-            return False
-        oldest, _ = self.connections.popitem(last=False)
-        self.evicted += 1
-        oldest.close_quietly()
-        return True
+    def evict_oldest(self, *, receiving_too: bool = False) -> bool:
+        """Close the oldest waiting connection (else, if asked, the oldest still sending a
+        body); False when there is none."""
+        for group in (self.connections, self.receiving) if receiving_too else (self.connections,):
+            if group:
+                oldest, _ = group.popitem(last=False)
+                self.evicted += 1
+                oldest.close_quietly()
+                return True
+        return False
+
+    def receive(self, connection: GuardedHttpToolsProtocol) -> None:
+        self.connections.pop(connection, None)
+        self.receiving[connection] = None
 
     def discard(self, connection: GuardedHttpToolsProtocol) -> None:
         self.connections.pop(connection, None)
+        self.receiving.pop(connection, None)
 
 
 _WAITING: weakref.WeakKeyDictionary[ServerState, _Waiting] = weakref.WeakKeyDictionary()
@@ -128,7 +139,7 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         if len(self.connections) > self.limits.max_connections and not (
-            self._waiting.evict_oldest()
+            self._waiting.evict_oldest(receiving_too=True)
         ):
             self.close_quietly()  # every connection is busy with a request: no room
             return
@@ -156,10 +167,12 @@ class GuardedHttpToolsProtocol(HttpToolsProtocol):
             for name, value in self.headers
         )
         if has_body:
+            self._waiting.receive(self)
             self._arm(self.limits.body_timeout_s, self._body_timed_out)
 
     def on_message_complete(self) -> None:
         self._disarm()
+        self._waiting.discard(self)
         super().on_message_complete()
 
     def on_response_complete(self) -> None:

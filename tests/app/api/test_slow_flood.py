@@ -78,3 +78,15 @@ def test_past_the_cap_the_oldest_waiting_connections_give_way(tmp_path: Path) ->
             assert status == 202
         finally:
             close_all(crowd)
+
+
+def test_a_flood_of_trickled_bodies_cannot_fill_every_connection(tmp_path: Path) -> None:
+    # Headers complete, bodies never: past max_connections the oldest such gives way too.
+    with console_process(tmp_path, max_connections="20", body_timeout_s="600") as served:
+        crowd = open_slow(served.port, 40, PARTIAL_BODY)
+        try:
+            status, _ = estop(served.base_url)
+            assert status == 202, served.log()
+            assert closed_by_server(crowd[0], WAIT_S) is not None
+        finally:
+            close_all(crowd)

@@ -1,7 +1,8 @@
 """The composition root: ``create_app(settings)`` builds every service in the lifespan.
 
-Nothing is built at import time. ``python -m uvicorn app.main:create_app --factory``
-starts the console with settings from the environment (``CDPR_*``).
+Nothing is built at import time. ``python -m app`` (app/__main__.py) serves it with the
+HTTP guard, TLS and the raised file limit, with settings from the environment (``CDPR_*``);
+``python -m uvicorn app.main:create_app --factory`` serves the same app without them.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 Run: ``.venv/bin/python bench/load.py [--duration 60] [--json results.json]``.
 
-It starts the real console as a subprocess on a free loopback port (uvicorn, realtime clock,
-no scene, a temporary data and missions folder with copies of ``missions/robot.json`` and
+It starts the real console as a subprocess on a free loopback port (``python -m app``,
+realtime clock, no scene, a temporary data and missions folder with copies of ``missions/robot.json`` and
 ``paper_example.json``), enables and homes the drive and dispatches the paper's mission
 (38.7 s; dispatched again whenever a run ends). While it runs, for ``--duration`` seconds:
 
@@ -120,17 +120,9 @@ def start_console(
         env["CDPR_PLAN_WORKERS"] = str(plan_workers)
     log_path = workdir / "console.log"
     python = ROOT / ".venv" / "bin" / "python"
-    cmd = [
-        str(python if python.exists() else sys.executable),
-        "-m",
-        "uvicorn",
-        "app.main:create_app",
-        "--factory",
-        "--host",
-        HOST,
-        "--port",
-        str(port),
-    ]
+    # `python -m app`, as `make run` starts it: with the HTTP guard, the file limit raised.
+    env.update(CDPR_HOST=HOST, CDPR_PORT=str(port))
+    cmd = [str(python if python.exists() else sys.executable), "-m", "app"]
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
     return proc, log_path

@@ -3,9 +3,10 @@
 Run: ``.venv/bin/python bench/load.py [--duration 60] [--json results.json]``.
 
 It starts the real console as a subprocess on a free loopback port (``python -m app``,
-realtime clock, no scene, a temporary data and missions folder with copies of ``missions/robot.json`` and
-``paper_example.json``), enables and homes the drive and dispatches the paper's mission
-(38.7 s; dispatched again whenever a run ends). While it runs, for ``--duration`` seconds:
+realtime clock, no scene, a temporary data and missions folder with copies of
+``missions/robot.json`` and ``paper_example.json``), enables and homes the drive and
+dispatches the paper's mission (38.7 s; dispatched again whenever a run ends). While it
+runs, for ``--duration`` seconds:
 
 - ``--clients`` REST clients (50) each send ``--rate-hz`` requests per second (5, jittered
   0.5..1.5 x the period, never bursting to catch up), a mix of reads (GET runs, one run, drive,

@@ -8,15 +8,18 @@ from fastapi import APIRouter, status
 
 from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.schemas import FaultIn, Problem
+from app.drive.status_words import drive_status
 
 router = APIRouter(tags=["drive"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 409, 422)}
 
 
 def _telemetry(services: Any) -> dict[str, Any]:
-    data: dict[str, Any] = services.drive.telemetry().to_dict()
+    telemetry = services.drive.telemetry()
+    data: dict[str, Any] = telemetry.to_dict()
     # Latched in the dispatcher, not the drive: enable is refused until POST /drive/reset.
-    data["estop_latched_at"] = services.dispatcher.estop_latched_at
+    data["estop_latched_at"] = latched = services.dispatcher.estop_latched_at
+    data["status"] = drive_status(telemetry, latched).to_dict()  # in words, with a next step
     return data
 
 

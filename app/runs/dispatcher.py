@@ -46,6 +46,7 @@ import numpy as np
 
 from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
+from app.drive.status_words import drive_status
 from app.errors import ConflictError
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
@@ -465,6 +466,7 @@ class Dispatcher:
             "run": None if run is None else run.to_dict(),
             "cadence": cadence,
             "estop_latched_at": self._estop_latched_at,
+            "status": drive_status(telemetry, self._estop_latched_at).to_dict(),
         }
 
     def cadence(self) -> dict[str, Any]:

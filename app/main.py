@@ -1,7 +1,8 @@
 """The composition root: ``create_app(settings)`` builds every service in the lifespan.
 
-Nothing is built at import time. ``python -m uvicorn app.main:create_app --factory``
-starts the console with settings from the environment (``CDPR_*``).
+Nothing is built at import time. ``python -m app`` (app/__main__.py) serves it with the
+HTTP guard, TLS and the raised file limit, with settings from the environment (``CDPR_*``);
+``python -m uvicorn app.main:create_app --factory`` serves the same app without them.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
 from app.runs.store import Retention
 from app.services import Services
-from app.settings import Settings
+from app.settings import EXAMPLES_DIR, Settings
 from cdpr_core import RobotConfig
 from cdpr_core.allocator import tune_allocator
 
@@ -68,7 +69,7 @@ def build_services(settings: Settings) -> Services:
         settings=settings,
         robot=robot,
         tokens=tokens,
-        missions=MissionStore(settings.missions_dir),
+        missions=MissionStore(settings.user_missions_dir, examples=EXAMPLES_DIR),
         plans=PlanService(
             robot,
             settings.plan_cache_size,

@@ -9,6 +9,8 @@ from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 Role = Literal["viewer", "operator"]
+# The shipped examples and the default robot file: the repository's missions/ folder.
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "missions"
 
 
 class Settings(BaseSettings):
@@ -19,12 +21,23 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Interface the HTTP server listens on")
     port: int = Field(8000, ge=0, le=65535, description="HTTP port")
     viser_port: int = Field(
-        8081, ge=0, le=65535, description="3D scene port (loopback only; 0 picks a free one)"
+        0,
+        ge=0,
+        le=65535,
+        description="3D scene port (loopback only, admits only the console's proxy); "
+        "0, the default, picks a free one each start",
     )
     data_dir: Path = Field(Path("data"), description="Run database and token file")
-    missions_dir: Path = Field(Path("missions"), description="Mission files and robot.json")
+    missions_dir: Path | None = Field(
+        None,
+        description="The operators' mission files (default: data_dir/missions); the examples "
+        "shipped in the repository's missions/ are listed beside them, read-only. A robot.json "
+        "in this folder is the robot file",
+    )
     robot_file: Path | None = Field(
-        None, description="Robot file (default: missions_dir/robot.json)"
+        None,
+        description="Robot file (default: missions_dir/robot.json when that exists, else the "
+        "shipped missions/robot.json)",
     )
     api_tokens: dict[str, Role] = Field(
         default_factory=dict,
@@ -71,10 +84,53 @@ class Settings(BaseSettings):
         3600.0, gt=0, description="Seconds between pruning passes (one runs at start)"
     )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
+    # The HTTP boundary (docs/security.md): sign-in throttling, slow-request guards, TLS.
+    auth_failures_allowed: int = Field(
+        5,
+        ge=1,
+        le=1000,
+        description="Wrong tokens one client address may send before its attempts are slowed "
+        "down (429 with Retry-After); the emergency stop is never slowed down",
+    )
+    header_timeout_s: float = Field(
+        10.0, gt=0, le=600, description="Time a connection has to send a request's headers"
+    )
+    body_timeout_s: float = Field(
+        30.0, gt=0, le=3600, description="Time a request has to send its whole body"
+    )
+    max_connections: int = Field(
+        1000, ge=10, le=100_000, description="Open HTTP and WebSocket connections at most"
+    )
+    max_waiting_connections: int = Field(
+        200,
+        ge=1,
+        le=100_000,
+        description="Connections still sending their headers (or idle between requests) at "
+        "most; past it the oldest is closed, so a flood of slow clients cannot keep a fresh "
+        "request (the emergency stop) out",
+    )
+    tls: Literal["off", "self_signed"] = Field(
+        "off",
+        description="'self_signed' serves https with a certificate made on the first run in "
+        "data_dir/tls/ (ignored when tls_certfile is set)",
+    )
+    tls_certfile: Path | None = Field(None, description="PEM certificate (chain): serve https")
+    tls_keyfile: Path | None = Field(None, description="PEM private key of tls_certfile")
+    log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
+        "info", description="The server's log level"
+    )
+
+    @property
+    def user_missions_dir(self) -> Path:
+        """Where saved missions go: user data, not the git-tracked examples folder."""
+        return self.missions_dir or self.data_dir / "missions"
 
     @property
     def robot_path(self) -> Path:
-        return self.robot_file or self.missions_dir / "robot.json"
+        if self.robot_file is not None:
+            return self.robot_file
+        own = self.user_missions_dir / "robot.json"
+        return own if own.is_file() else EXAMPLES_DIR / "robot.json"
 
     @property
     def database_path(self) -> Path:

@@ -3,17 +3,23 @@
 
 The scene is viser's prebuilt client page, served here; it opens its WebSocket on its own
 URL (``ws://<host>/scene``), which this router proxies to viser's loopback-only port,
-passing the ``viser-v<version>`` subprotocol through. The operator opens one port.
+passing the ``viser-v<version>`` subprotocol through. The operator opens one port. viser's
+port admits only this proxy: it sends the scene's per-start key, which no browser can send
+(app/scene/gate.py).
 
 Authentication: ``POST /login`` checks a token and sets it as the ``cdpr_token`` cookie
 (http-only, SameSite=Strict, Secure off loopback), which the REST API and the scene accept.
 The scene (page and WebSocket) needs the operator role: its panel moves the robot.
+Wrong tokens count against the sign-in throttle (app.api.throttle); another origin's page
+may not sign in or out (app.api.origin); over plain http off loopback, where the browser
+would drop the Secure cookie, the sign-in is refused with the reason (docs/http_boundary.md).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import re
 from pathlib import Path
 from typing import Any
@@ -22,19 +28,28 @@ from urllib.parse import urlsplit
 from fastapi import APIRouter, Request, Response, WebSocket
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.websockets import WebSocketDisconnect, WebSocketState
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import (
+    COOKIE,
+    Operator,
+    ServicesDep,
+    Viewer,
+    authenticate,
+    client_address,
+    throttle,
+)
+from app.api.origin import require_own_origin
 from app.api.schemas import Problem
 from app.auth import UnauthorizedError
-from app.errors import ForbiddenError, NotFoundError
+from app.errors import AppError, ForbiddenError, NotFoundError
 from app.services import Services
 
 router = APIRouter(tags=["console page"])
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
-COOKIE = "cdpr_token"
 COOKIE_MAX_AGE_S = 12 * 3600
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 STATIC_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}\.(html|js|css|svg|png|ico)$")
@@ -49,6 +64,10 @@ MEDIA_TYPES = {
 # The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
 NO_CACHE = {"Cache-Control": "no-cache"}
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
+# The upstream handshake carries the scene's key, and websockets logs every header at debug:
+# this logger stays at INFO whatever the log level, so the key is never written out.
+UPSTREAM_LOG = logging.getLogger("cdpr.scene.upstream")
+UPSTREAM_LOG.setLevel(logging.INFO)
 
 
 class LoginIn(BaseModel):
@@ -81,16 +100,53 @@ def static_file(name: str) -> FileResponse:
     return FileResponse(path, media_type=media, headers=NO_CACHE)
 
 
+class InsecureSignInError(AppError):
+    status = 403
+    title = "Sign-in needs https here"
+
+
+def _refuse_cookie_over_plain_http(request: Request) -> None:
+    """Off loopback the cookie is Secure: over plain http the browser would drop it, and the
+    page would loop back to its sign-in ("your session ended"). Say why, and what to do."""
+    host = request.url.hostname
+    if request.url.scheme == "https" or _is_loopback(host):
+        return
+    raise InsecureSignInError(
+        f"the console was opened over plain http at {str(host)[:100]!r}: off this machine the "
+        "browser keeps the sign-in cookie only over https. Start the console with "
+        "CDPR_TLS=self_signed (or CDPR_TLS_CERTFILE and CDPR_TLS_KEYFILE) and open its https "
+        "address, or sign in on the console's own machine at http://localhost. Scripts can "
+        "still send 'Authorization: Bearer <token>'"
+    )
+
+
+def _refuse_foreign_page(request: Request) -> None:
+    """A page of another origin may neither sign this browser in (with the attacker's token)
+    nor out. Tools send no Origin."""
+    if request.headers.get("origin") is not None or "sec-fetch-site" in request.headers:
+        require_own_origin(request.url.scheme, request.headers)
+
+
 @router.post(
     "/login",
     response_model=SessionOut,
     summary="Token -> http-only session cookie",
-    responses={401: {"model": Problem, "description": "The token is not valid"}},
+    responses={
+        401: {"model": Problem, "description": "The token is not valid"},
+        403: {"model": Problem, "description": "Another origin's page, or plain http off loopback"},
+        429: {"model": Problem, "description": "Too many wrong tokens from this address: wait"},
+    },
 )
 def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONResponse:
-    role = services.tokens.role_of(body.token)
-    if role is None:
-        raise UnauthorizedError("the token is not valid")
+    _refuse_foreign_page(request)
+    _refuse_cookie_over_plain_http(request)
+    role = authenticate(
+        services,
+        throttle(request.app.state, services),
+        client_address(request.scope.get("client")),
+        body.token,
+        "viewer",
+    )
     response = JSONResponse({"role": role})
     response.set_cookie(
         COOKIE,
@@ -107,6 +163,7 @@ def login(body: LoginIn, request: Request, services: ServicesDep) -> JSONRespons
 
 @router.post("/logout", status_code=204, summary="Forget the session cookie")
 def logout(request: Request) -> Response:
+    _refuse_foreign_page(request)
     response = Response(status_code=204)
     response.delete_cookie(
         COOKIE,
@@ -187,11 +244,14 @@ async def scene_socket(websocket: WebSocket) -> None:
     try:
         upstream = await connect(
             upstream_url,
+            # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
+            additional_headers=services.scene.upstream_headers,
             subprotocols=[protocol],
             compression=None,
             max_size=UPSTREAM_MAX_BYTES,
             proxy=None,
             open_timeout=5,
+            logger=UPSTREAM_LOG,
         )
     except (OSError, InvalidHandshake, TimeoutError):
         await websocket.close(code=1011, reason="the 3D scene did not answer")
@@ -217,6 +277,9 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
             else:
                 await websocket.send_text(data)
 
+    # Either side going away is the normal end of a scene session (a closed tab, a dropped
+    # network, a stopped scene): each of these errors only says which side went first.
+    gone = (asyncio.CancelledError, ConnectionClosed, WebSocketDisconnect, RuntimeError, OSError)
     tasks = [asyncio.create_task(browser_to_viser()), asyncio.create_task(viser_to_browser())]
     try:
         await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -224,9 +287,8 @@ async def _pump(websocket: WebSocket, upstream: Any) -> None:
         for task in tasks:
             task.cancel()
         for task in tasks:
-            with contextlib.suppress(
-                asyncio.CancelledError, ConnectionClosed, RuntimeError, OSError
-            ):
+            with contextlib.suppress(*gone):
                 await task
-        with contextlib.suppress(RuntimeError, ConnectionClosed, OSError):
-            await websocket.close()
+        if websocket.client_state is not WebSocketState.DISCONNECTED:
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+                await websocket.close()

@@ -45,7 +45,8 @@ PATTERN_RULES = {  # a pattern a value did not match, said in words
 # Sent by the machinery around the handlers: (status, description, which operations).
 SHARED_PROBLEMS = (
     (401, "No token, or not a valid one", "secured"),
-    (403, "The token's role may not do this", "secured"),
+    (403, "The token's role may not do this, or the cookie came from another origin", "secured"),
+    (429, "Too many wrong tokens from this address: wait Retry-After seconds", "secured"),
     (400, "The body is not JSON, or nested too deeply", "body"),
     (413, "The body is over the size limit", "body"),
     (415, "The body is not sent as application/json", "body"),
@@ -142,15 +143,18 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(AppError)
     async def _app_error(_: Request, exc: AppError) -> JSONResponse:
-        return problem(exc.status, exc.title, exc.detail, **exc.extra)
+        return problem(exc.status, exc.title, exc.detail, exc.headers, **exc.extra)
 
     @app.exception_handler(PlanningError)
     async def _planning(_: Request, exc: PlanningError) -> JSONResponse:
+        warnings = [] if exc.plan is None else list(exc.plan.warnings)
+        hint = "".join(f"; {w}" for w in warnings)  # e.g. a mission in metres, said up front
         return problem(
             422,
             "Mission is infeasible",
-            f"{len(exc.violations)} limit(s) broken; each is listed under 'violations'",
+            f"{len(exc.violations)} limit(s) broken; each is listed under 'violations'{hint}",
             violations=[v.to_dict() for v in exc.violations],
+            warnings=warnings,
         )
 
     @app.exception_handler(InputError)

@@ -54,6 +54,9 @@ class Problem(BaseModel):
     violations: list[dict[str, Any]] | None = Field(
         None, description="For an infeasible mission: every broken limit with its segment and time"
     )
+    warnings: list[str] | None = Field(
+        None, description="For an infeasible mission: what looked wrong besides the limits"
+    )
 
 
 class MissionIn(Mission):
@@ -89,6 +92,11 @@ class MissionOut(BaseModel):
     modified_at: str = Field(description="Last write, ISO 8601 UTC")
     mission: Mission | None = Field(description="The mission, or null when the file is invalid")
     error: str | None = Field(None, description="Why the file is not a valid mission, if it is not")
+    read_only: bool = Field(
+        False,
+        description="An example shipped with the console: it cannot be replaced or deleted; "
+        "save a copy under another name",
+    )
 
 
 class MissionList(BaseModel):
@@ -286,6 +294,12 @@ class RunOut(BaseModel):
     started_at: str | None = Field(None, description="ISO 8601 UTC")
     ended_at: str | None = Field(None, description="ISO 8601 UTC")
     reason: str | None = Field(None, description="Why it ended or changed state, in words")
+    stopping: bool = Field(
+        False,
+        description="The run has ended but the platform is still coming to rest: a new "
+        "dispatch (409) and a fault reset wait until this is false; the run's events then "
+        "say 'at rest: the drive is free for the next run'",
+    )
 
 
 class RunList(BaseModel):

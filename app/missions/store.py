@@ -24,7 +24,12 @@ MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
 MISSION_NAME_MAX = 64
 _MISSION_NAME = re.compile(MISSION_NAME_PATTERN)
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")  # files list() looks at
-RESERVED = {"robot": "the robot file", "plant": "the plant file"}  # robot.json, plant.json
+# robot.json, plant.json, wall_defects.json: the files beside the shipped examples.
+RESERVED = {
+    "robot": "the robot file",
+    "plant": "the plant file",
+    "wall_defects": "the wall's ground-truth defects file",
+}
 
 
 class MissionNameError(ValueError):
@@ -32,8 +37,8 @@ class MissionNameError(ValueError):
 
 
 def validate_mission_name(name: str) -> str:
-    """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot' or
-    'plant'."""
+    """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot',
+    'plant' or 'wall_defects'."""
     if len(name) > MISSION_NAME_MAX or not _MISSION_NAME.fullmatch(name):
         raise MissionNameError(
             "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', "

@@ -176,3 +176,16 @@ def test_the_png_encoder_round_trips_through_pillow(shape: tuple[int, ...]) -> N
         encode_png(np.zeros((0, 4), dtype=np.uint8))
     with pytest.raises(InputError, match="must be uint8"):
         encode_png(np.zeros((2, 2, 4), dtype=np.uint8))
+
+
+def test_the_defects_file_is_not_a_mission_and_its_name_is_reserved(tmp_path: Path) -> None:
+    import shutil
+
+    from app.missions.store import MissionNameError, MissionStore, validate_mission_name
+
+    shutil.copy(MISSIONS / "wall_defects.json", tmp_path / "wall_defects.json")
+    shutil.copy(MISSIONS / "paper_example.json", tmp_path / "paper_example.json")
+    names = [entry.name for entry in MissionStore(tmp_path).list()]
+    assert names == ["paper_example"]  # not listed as a broken mission
+    with pytest.raises(MissionNameError, match="reserved for the wall's ground-truth defects file"):
+        validate_mission_name("wall_defects")

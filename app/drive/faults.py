@@ -47,6 +47,7 @@ class FaultCode(StrEnum):
     SETPOINT_STREAM_LOST = "setpoint_stream_lost"
     POWER_LOSS = "power_loss"
     CABLE_GEOMETRY = "cable_geometry"
+    LINK_LOST = "link_lost"  # a CANopen master lost a drive's heartbeat (app/drive/canopen)
 
 
 # Emergency codes: CiA 402 / CiA 301 where one exists, 0xFFxx (manufacturer specific) otherwise.
@@ -58,6 +59,7 @@ EMCY_CODES: dict[FaultCode, int] = {
     FaultCode.SETPOINT_STREAM_LOST: 0x8250,  # setpoint (RPDO) timeout
     FaultCode.POWER_LOSS: 0x3220,  # CiA 301: DC link undervoltage
     FaultCode.CABLE_GEOMETRY: 0xFF02,  # manufacturer specific: cable lengths meet no pose
+    FaultCode.LINK_LOST: 0x8130,  # CiA 301: life guard error or heartbeat error
 }
 
 # How the drive reacts (CiA 402 fault reaction option code): "brake" stops the drums where
@@ -71,6 +73,7 @@ REACTIONS: dict[FaultCode, str] = {
     FaultCode.SETPOINT_STREAM_LOST: "ramp",
     FaultCode.POWER_LOSS: "brake",
     FaultCode.CABLE_GEOMETRY: "brake",
+    FaultCode.LINK_LOST: "ramp",  # the master asks for a quick stop; the drive's own is unknown
 }
 
 

@@ -28,7 +28,7 @@ from app.api import (
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
-from app.drive import SimulatedDrive
+from app.drive.build import build_drive
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
@@ -53,6 +53,7 @@ the `operator` role also writes, plans and moves the robot. Errors are
 def build_services(settings: Settings) -> Services:
     """Everything the console runs, from settings alone; the lifespan starts and stops it."""
     robot = RobotConfig.load(settings.robot_path)
+    drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     runs = RunStore(
@@ -63,7 +64,6 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
-    drive = SimulatedDrive(robot)
     return Services(
         settings=settings,
         robot=robot,

@@ -71,6 +71,21 @@ class Settings(BaseSettings):
         3600.0, gt=0, description="Seconds between pruning passes (one runs at start)"
     )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
+    # The drive link (docs/drive.md, "CANopen"): the simulator in-process, or CiA 402 over
+    # CANopen. With "canopen" on the "virtual" interface the console also starts the twin.
+    drive: Literal["simulated", "canopen"] = Field(
+        "simulated", description="'canopen' drives the winches over CANopen (CiA 402)"
+    )
+    can_interface: str = Field(
+        "virtual", description="python-can interface: 'virtual' (the twin), 'socketcan', ..."
+    )
+    can_channel: str = Field("cdpr", description="python-can channel, e.g. 'can0' for SocketCAN")
+    can_node_ids: tuple[int, int] = Field(
+        (2, 3), description="CANopen node ids of the L2 and L3 winch drives (1..127), JSON list"
+    )
+    can_cycle_period_ms: float = Field(
+        4.0, description="SYNC and interpolation period, ms (refused when the bus cannot carry it)"
+    )
 
     @property
     def robot_path(self) -> Path:

@@ -535,12 +535,12 @@ class CanopenDrive:
             with self._rx:
                 self._rx.wait_for(lambda: bool(self._rx_sets), timeout=0.05)
                 got = self._rx_sets.popleft() if self._rx_sets else None
+            if not self._heartbeats_fresh():  # PDOs may still come: the heartbeat decides
+                self._link_lost()
+                return None
             if got is not None:
                 self._absorb(got)
                 return got
-            if not self._heartbeats_fresh():
-                self._link_lost()
-                return None
 
     def _absorb(self, got: _Set) -> None:
         self._cycle += self.cycles_per_sync

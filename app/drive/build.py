@@ -1,0 +1,43 @@
+"""The drive the console runs, from its settings: the simulator, or CiA 402 over CANopen."""
+
+from __future__ import annotations
+
+from app.drive.canopen.master import CanopenDrive
+from app.drive.canopen.twin import DriveTwin
+from app.drive.simulator import SimulatedDrive
+from app.settings import Settings
+from cdpr_core import RobotConfig
+
+
+def build_drive(settings: Settings, robot: RobotConfig) -> SimulatedDrive | CanopenDrive:
+    """The drive of ``settings.drive``, started.
+
+    For CANopen every setting is checked before the bus is touched (CanopenConfigError in
+    words), so a bad one starts nothing. On the ``virtual`` interface the drive twin (the
+    simulator as CiA 402 slaves) joins the bus first; on a real adapter the drives are there.
+    """
+    if settings.drive == "simulated":
+        return SimulatedDrive(robot)
+    pacing = "lockstep" if settings.clock == "simulated" else "realtime"
+    twin = None
+    drive = CanopenDrive(
+        robot,
+        tuple(settings.can_node_ids),
+        settings.can_interface,
+        settings.can_channel,
+        settings.can_cycle_period_ms,
+        pacing=pacing,
+    )
+    if settings.can_interface == "virtual":
+        twin = DriveTwin(
+            SimulatedDrive(robot), drive.node_ids, settings.can_interface, settings.can_channel
+        )
+        twin.start()
+        drive.twin = twin
+    try:
+        drive.start()
+    except Exception:
+        if twin is not None:
+            twin.stop()
+        raise
+    return drive

@@ -186,6 +186,8 @@ class CanopenDrive:
         self._prev_set: _Set | None = None
         self._telemetry: DriveTelemetry | None = None
         self.started = False
+        self._sync_thread: threading.Thread | None = None
+        self._sync_stop = threading.Event()
 
     # --- lifecycle ---------------------------------------------------------------------
 
@@ -195,6 +197,7 @@ class CanopenDrive:
         try:
             for axis, (nid, od) in enumerate(zip(self.node_ids, self._od, strict=True)):
                 node = canopen.RemoteNode(nid, od)
+                node.sdo.RESPONSE_TIMEOUT = 1.0  # a loaded twin may answer late; not lost
                 self.network.add_node(node)
                 node.emcy.add_callback(lambda e, a=axis: self._on_emcy(a, e))
                 self.nodes.append(node)
@@ -205,7 +208,10 @@ class CanopenDrive:
                 node.nmt.state = "OPERATIONAL"
             self.started = True
             if self.pacing == "realtime":
-                self.network.sync.start(self.period_s)
+                self._sync_thread = threading.Thread(
+                    target=self._produce_sync, name="canopen-sync", daemon=True
+                )
+                self._sync_thread.start()
             self._backlog.append(self._next_set())
             self._last = self._backlog[-1]
             self._state = cia402.state_of(self._last.word[0])
@@ -214,9 +220,27 @@ class CanopenDrive:
             raise
 
     def close(self) -> None:
-        self.network.sync.stop()
+        self._sync_stop.set()
+        if self._sync_thread is not None:
+            self._sync_thread.join(1.0)
+            self._sync_thread = None
         self.network.disconnect()
         self.started = False
+
+    def _produce_sync(self) -> None:
+        """SYNC at the cycle period. Not python-canopen's producer: python-can's periodic
+        task catches up after a stall with a burst of SYNCs, and a drive slaved to SYNC would
+        run through its setpoint buffer in that burst. Here a late SYNC is only late."""
+        next_at = time.monotonic()
+        while not self._sync_stop.is_set():
+            next_at += self.period_s
+            delay = next_at - time.monotonic()
+            if delay > 0:
+                self._sync_stop.wait(delay)
+            else:
+                next_at = time.monotonic()  # behind: start the schedule again from now
+            if self._lost is None and not self._sync_stop.is_set():
+                self.network.sync.transmit()
 
     def _wait_heartbeat(self, axis: int) -> None:
         node = self.nodes[axis]
@@ -570,7 +594,10 @@ class CanopenDrive:
                 continue  # error reset
             node = self.nodes[axis]
             code = _FAULT_OF_EMCY.get(emcy.code)
-            words = self._read_text(axis, 0x2020) or emcy.get_desc()
+            words = self._read_text(axis, 0x2020) or (
+                f"{code or 'fault'}: {emcy.get_desc().lower()} error reported by EMCY "
+                f"0x{emcy.code:04X} (its words could not be read from 0x2020 by SDO)"
+            )
             value = struct.unpack_from("<f", emcy.data)[0] if len(emcy.data) >= 4 else math.nan
             where = (
                 f"EMCY 0x{emcy.code:04X} from node {node.id}, error register 0x{emcy.register:02X}"
@@ -606,7 +633,7 @@ class CanopenDrive:
         before, self._state = self._state, S.FAULT
         self._emit("fault", message, fault=fault.to_dict())
         self._emit("state", f"{before} -> fault: {message}", previous=str(before), state="fault")
-        self.network.sync.stop()
+        self._sync_stop.set()  # the drives are gone: SYNC would only load the bus
 
     def _heartbeat_ages(self) -> list[float]:
         now = time.time()
@@ -740,9 +767,16 @@ class CanopenDrive:
         self._telemetry = None
 
     def _refresh(self) -> None:
-        """One SYNC's answers, so telemetry shows a command's effect (lockstep only; kept
-        for the next trace)."""
-        if self.pacing == "lockstep" and self._lost is None:
+        """The next SYNC's answers, so telemetry shows a command's effect (kept for the next
+        trace)."""
+        if self._lost is None:
+            if self.pacing == "realtime":  # the answers to SYNCs sent before the command
+                with self._rx:
+                    queued = list(self._rx_sets)
+                    self._rx_sets.clear()
+                for old in queued:
+                    self._absorb(old)
+                    self._backlog.append(old)
             got = self._next_set()
             if got is not None:
                 self._backlog.append(got)

@@ -97,6 +97,12 @@ class DriveTwin:
         self._seq = -1  # the last streamed setpoint the simulator ran (monotone)
         self._silent = False
         self._rpdo_subs: dict[tuple[int, int], int] = {}
+        # Layouts read from the object dictionary, cached until an SDO write changes them
+        # (decoding them at every SYNC cost more than the simulator's own cycles).
+        self._layouts: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
+        self._tpdos: list[list[tuple[int, list[tuple[int, int]]]]] | None = None
+        self._cps: int | None = None
+        self._vars: list[dict[tuple[int, int], Any]] = [{}, {}]
         self.syncs = 0
         self.sync_times_s: list[float] = []  # arrival time of each SYNC (for the bench)
         self.record_sync_times = False
@@ -169,6 +175,11 @@ class DriveTwin:
         cannot take it."""
         with self._lock:
             value = od.decode_raw(data)
+            if 0x1600 <= index <= 0x1BFF or index in (0x60C2, 0x2014):
+                # takes effect at the next SYNC (LocalNode stores the value after this call)
+                self._layouts.clear()
+                self._tpdos = None
+                self._cps = None
             try:
                 if index in (0x1400, 0x1401) and subindex == 1:
                     self.nodes[axis].data_store.setdefault(index, {})[1] = bytes(data)
@@ -324,36 +335,52 @@ class DriveTwin:
             self._set(axis, index, sub, value)
 
     def _send_tpdos(self, axis: int) -> None:
-        node = self.nodes[axis]
+        if self._tpdos is None:
+            self._tpdos = [self._tpdo_layout(a) for a in (0, 1)]
+        store = self.nodes[axis].data_store
+        for cob, entries in self._tpdos[axis]:
+            self.network.send_message(cob, b"".join(store[i][s] for i, s in entries))
+
+    def _tpdo_layout(self, axis: int) -> list[tuple[int, list[tuple[int, int]]]]:
+        out = []
         for n in range(1, 5):
             cob_id = self._raw(axis, 0x1800 + n - 1, 1)
             if cob_id & 0x80000000 or self._raw(axis, 0x1800 + n - 1, 2) != 1:
                 continue  # not valid, or not "on every SYNC" (the only type the twin sends)
-            data = b"".join(
-                node.get_data(index, sub) for index, sub, _ in self._mapping(axis, 0x1A00 + n - 1)
-            )
-            self.network.send_message(cob_id & 0x7FF, data)
+            entries = [(i, s) for i, s, _ in self._mapping(axis, 0x1A00 + n - 1)]
+            for i, s in entries:  # every mapped value must be in the store to be sent
+                if s not in self.nodes[axis].data_store.get(i, {}):
+                    self._set(axis, i, s, self.nodes[axis].get_data(i, s))
+            out.append((cob_id & 0x7FF, entries))
+        return out
 
     # --- the object dictionary ---------------------------------------------------------
 
     def _mapping(self, axis: int, index: int) -> list[tuple[int, int, int]]:
-        count = self._raw(axis, index, 0)
-        entries = [self._raw(axis, index, k) for k in range(1, count + 1)]
-        return [(e >> 16, (e >> 8) & 0xFF, e & 0xFF) for e in entries]
+        if (axis, index) not in self._layouts:
+            count = self._raw(axis, index, 0)
+            entries = [self._raw(axis, index, k) for k in range(1, count + 1)]
+            self._layouts[(axis, index)] = [(e >> 16, (e >> 8) & 0xFF, e & 0xFF) for e in entries]
+        return self._layouts[(axis, index)]
 
     def _raw(self, axis: int, index: int, sub: int) -> int:
         node = self.nodes[axis]
         od = variable(node.object_dictionary, index, sub)
         return int(od.decode_raw(node.get_data(index, sub)))
 
-    def _set(self, axis: int, index: int, sub: int, value: int | str) -> None:
+    def _set(self, axis: int, index: int, sub: int, value: int | str | bytes) -> None:
         node = self.nodes[axis]
-        od = variable(node.object_dictionary, index, sub)
-        node.data_store.setdefault(index, {})[sub] = od.encode_raw(value)
+        od = self._vars[axis].get((index, sub))
+        if od is None:
+            od = self._vars[axis][(index, sub)] = variable(node.object_dictionary, index, sub)
+        raw = value if isinstance(value, bytes) else od.encode_raw(value)
+        node.data_store.setdefault(index, {})[sub] = raw
 
     def _cycles_per_sync(self) -> int:
         """Control cycles in one interpolation period (0x60C2: value x 10^index s)."""
-        value = self._raw(0, 0x60C2, 1)
-        exponent = self._raw(0, 0x60C2, 2)
-        period_s = value * 10.0**exponent
-        return max(1, round(period_s * self.sim.control_rate_hz))
+        if self._cps is None:
+            value = self._raw(0, 0x60C2, 1)
+            exponent = self._raw(0, 0x60C2, 2)
+            period_s = value * 10.0**exponent
+            self._cps = max(1, round(period_s * self.sim.control_rate_hz))
+        return self._cps

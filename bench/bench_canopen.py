@@ -1,0 +1,155 @@
+"""CiA 402 over CANopen on the virtual bus: bus load and setpoint timing over the paper's mission.
+
+Run: ``.venv/bin/python bench/bench_canopen.py [--period-ms 4] [--lockstep]``.
+
+The master runs on wall time (python-canopen's SYNC producer at the cycle period, the
+dispatcher's realtime loop), the drive twin on the same process's virtual bus. Prints
+
+- bus load at 1 Mbit/s: computed from the PDO layout (worst-case bit stuffing) and measured
+  from every frame a listener on the bus saw (the same frame-size formula, over wall time);
+- SYNC jitter: the period between SYNC arrivals at the twin against the set period;
+- setpoint margin: how far ahead of their use the interpolation points were in the drive's
+  buffer (the fewest buffered setpoints seen at a SYNC while streaming), so how late a
+  setpoint frame could have been without starving the drive;
+- the dispatcher's cadence (tick lag, wall-clock underruns) and the run's end.
+
+``--lockstep`` instead runs the simulated clock (the master sends each SYNC and waits for the
+answers): the time a mission takes when the bus only waits for the twin.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import can
+import numpy as np
+
+from app.drive import SimulatedDrive
+from app.drive.canopen.bus_load import bus_load, frame_bits
+from app.drive.canopen.master import CanopenDrive
+from app.drive.canopen.twin import DriveTwin
+from app.runs import Dispatcher, RunStore
+from cdpr_core import Mission, RobotConfig, plan_mission
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def kind_of(cob: int) -> str:
+    base, node = cob & 0x780, cob & 0x7F
+    names = {
+        0x080: "SYNC" if node == 0 else "EMCY",
+        0x180: "TPDO1",
+        0x200: "RPDO1",
+        0x280: "TPDO2",
+        0x300: "RPDO2",
+        0x380: "TPDO3",
+        0x480: "TPDO4",
+        0x580: "SDO",
+        0x600: "SDO",
+        0x700: "heartbeat",
+    }
+    return names.get(base, "NMT" if cob == 0 else "other")
+
+
+class Counter(can.Listener):
+    def __init__(self) -> None:
+        self.bits = 0
+        self.frames: collections.Counter[str] = collections.Counter()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.bits += frame_bits(len(msg.data))
+        self.frames[kind_of(msg.arbitration_id)] += 1
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--period-ms", type=float, default=4.0)
+    parser.add_argument("--lockstep", action="store_true")
+    parser.add_argument("--lookahead-s", type=float, default=0.1, help="the dispatcher's")
+    parser.add_argument("--switch-interval-ms", type=float, default=None)
+    args = parser.parse_args()
+    if args.switch_interval_ms is not None:
+        sys.setswitchinterval(args.switch_interval_ms / 1000)
+    robot = RobotConfig.load(ROOT / "missions" / "robot.json")
+    plan = plan_mission(Mission.load(ROOT / "missions" / "paper_example.json"), robot)
+    channel = f"bench-{uuid.uuid4().hex[:8]}"
+    pacing = "lockstep" if args.lockstep else "realtime"
+    twin = DriveTwin(SimulatedDrive(robot), (2, 3), "virtual", channel)
+    twin.start()
+    drive = CanopenDrive(
+        robot, (2, 3), "virtual", channel, args.period_ms, pacing=pacing, twin=twin
+    )
+    drive.start()
+    drive.enable()
+    drive.home()
+    listener_bus = can.Bus(interface="virtual", channel=channel)
+    counter = Counter()
+    notifier = can.Notifier(listener_bus, [counter])
+    with tempfile.TemporaryDirectory() as tmp:
+        store = RunStore(Path(tmp) / "runs.sqlite3")
+        clock = "simulated" if args.lockstep else "realtime"
+        dispatcher = Dispatcher(drive, store, robot, clock=clock, lookahead_s=args.lookahead_s)
+        dispatcher.start()
+        twin.record_sync_times = True
+        t0, cpu0 = time.monotonic(), time.process_time()
+        run = dispatcher.dispatch(plan)
+        done = dispatcher.wait(run.run_id, timeout_s=600)
+        wall_s = time.monotonic() - t0
+        cpu_s = time.process_time() - cpu0
+        twin.record_sync_times = False
+        cadence = dispatcher.cadence()
+        report = dispatcher.report(run.run_id)
+        dispatcher.stop()
+        store.close()
+    notifier.stop()
+    listener_bus.shutdown()
+    drive.close()
+    twin.stop()
+
+    period_s = args.period_ms / 1000
+    gaps_ms = np.diff(np.asarray(twin.sync_times_s)) * 1000
+    dev = np.abs(gaps_ms - args.period_ms)
+    print(
+        f"run: {done.state} ({done.reason}); wall {wall_s:.2f} s, mission {plan.duration_s:.3f} s"
+    )
+    print(f"CPU of this process: {cpu_s:.1f} s in {wall_s:.1f} s ({cpu_s / wall_s:.0%} of a core)")
+    print(f"load average at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"pacing {pacing}, cycle period {args.period_ms:g} ms, {twin.syncs} SYNCs")
+    print(
+        f"bus load at 1 Mbit/s: computed {bus_load(args.period_ms):.1%} "
+        f"(2 axes, worst-case stuffing); measured {counter.bits / wall_s / 1e6:.1%} "
+        f"over the run ({counter.bits} bits in {wall_s:.2f} s)"
+    )
+    print("frames:", dict(sorted(counter.frames.items())))
+    if not args.lockstep:
+        print(
+            f"SYNC period at the twin: mean {gaps_ms.mean():.3f} ms, std {gaps_ms.std():.3f} ms, "
+            f"p99 |dev| {np.percentile(dev, 99):.3f} ms, max |dev| {dev.max():.3f} ms, "
+            f"min {gaps_ms.min():.3f} ms, max {gaps_ms.max():.3f} ms"
+        )
+    margin_ms = twin.min_buffered / robot_rate(drive) * 1000
+    print(
+        f"setpoint margin: fewest buffered at a SYNC while streaming {twin.min_buffered} "
+        f"cycles ({margin_ms:.1f} ms ahead of use)"
+    )
+    print(
+        f"dispatcher: max tick lag {cadence['max_tick_lag_s'] * 1000:.1f} ms, buffer underrun "
+        f"cycles {cadence['buffer_underrun_cycles']}, wall-clock underrun ticks "
+        f"{cadence['wall_clock_underrun_ticks']}"
+    )
+    print(f"final: {report['run']['reason']}; period {period_s * 1000:g} ms")
+
+
+def robot_rate(drive: CanopenDrive) -> float:
+    return drive.control_rate_hz
+
+
+if __name__ == "__main__":
+    main()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.drive.canopen.master import CanopenDrive
+from app.drive.canopen.master import CanopenDrive, Pacing
 from app.drive.canopen.twin import DriveTwin
 from app.drive.simulator import SimulatedDrive
 from app.settings import Settings
@@ -18,7 +18,7 @@ def build_drive(settings: Settings, robot: RobotConfig) -> SimulatedDrive | Cano
     """
     if settings.drive == "simulated":
         return SimulatedDrive(robot)
-    pacing = "lockstep" if settings.clock == "simulated" else "realtime"
+    pacing: Pacing = "lockstep" if settings.clock == "simulated" else "realtime"
     twin = None
     drive = CanopenDrive(
         robot,
@@ -33,7 +33,7 @@ def build_drive(settings: Settings, robot: RobotConfig) -> SimulatedDrive | Cano
             SimulatedDrive(robot), drive.node_ids, settings.can_interface, settings.can_channel
         )
         twin.start()
-        drive.twin = twin
+        drive.twin, drive.owns_twin = twin, True
     try:
         drive.start()
     except Exception:

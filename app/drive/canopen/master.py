@@ -24,6 +24,7 @@ import struct
 import threading
 import time
 from collections import deque
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -32,7 +33,7 @@ import canopen
 import numpy as np
 from canopen.emcy import EmcyError
 from canopen.pdo.base import PdoMap
-from canopen.sdo import SdoAbortedError, SdoCommunicationError
+from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from numpy.typing import NDArray
 
 from app.drive.canopen import cia402
@@ -161,6 +162,7 @@ class CanopenDrive:
         self.heartbeat_ms = heartbeat_ms
         self.consumer_s = 3 * heartbeat_ms / 1000.0  # 0x1016: three producer periods
         self.twin = twin
+        self.owns_twin = False  # close() stops the twin too (build_drive's)
         self._rate_hz = float(control_rate_hz)
         self._qs_decel = robot.cable_accel_max_mm_s2
         self.network = canopen.Network()
@@ -199,7 +201,7 @@ class CanopenDrive:
                 node = canopen.RemoteNode(nid, od)
                 node.sdo.RESPONSE_TIMEOUT = 1.0  # a loaded twin may answer late; not lost
                 self.network.add_node(node)
-                node.emcy.add_callback(lambda e, a=axis: self._on_emcy(a, e))
+                node.emcy.add_callback(partial(self._on_emcy, axis))
                 self.nodes.append(node)
             for axis in range(len(self.nodes)):
                 self._wait_heartbeat(axis)
@@ -212,8 +214,11 @@ class CanopenDrive:
                     target=self._produce_sync, name="canopen-sync", daemon=True
                 )
                 self._sync_thread.start()
-            self._backlog.append(self._next_set())
-            self._last = self._backlog[-1]
+            first = self._next_set()
+            if first is None:
+                raise CanopenConfigError(self._lost.message if self._lost else "no PDO answer")
+            self._backlog.append(first)
+            self._last = first
             self._state = cia402.state_of(self._last.word[0])
         except Exception:
             self.close()
@@ -226,6 +231,9 @@ class CanopenDrive:
             self._sync_thread = None
         self.network.disconnect()
         self.started = False
+        if self.owns_twin and self.twin is not None:
+            self.twin.stop()
+            self.twin = None
 
     def _produce_sync(self) -> None:
         """SYNC at the cycle period. Not python-canopen's producer: python-can's periodic
@@ -268,17 +276,17 @@ class CanopenDrive:
             (0x6060, 0, cia402.MODE_INTERPOLATED_POSITION, "modes of operation"),
         ):
             self._write(axis, index, sub, val, what)
-        node = self.nodes[axis]
+        node, nid = self.nodes[axis], self.node_ids[axis]
         try:
-            node.rpdo.read(from_od=True)
-            node.tpdo.read(from_od=True)
+            node.rpdo.read(from_od=True)  # type: ignore[no-untyped-call]
+            node.tpdo.read(from_od=True)  # type: ignore[no-untyped-call]
             for n, layout in RPDO_MAP.items():
-                self._map(node.rpdo[n], layout, RPDO_COB_BASE[n] + node.id, 255)
+                self._map(node.rpdo[n], layout, RPDO_COB_BASE[n] + nid, 255)
             for n, layout in TPDO_MAP.items():
-                self._map(node.tpdo[n], layout, TPDO_COB_BASE[n] + node.id, 1)
-                node.tpdo[n].add_callback(lambda m, a=axis, k=n: self._on_tpdo(a, k, m))
-            node.rpdo.save()
-            node.tpdo.save()
+                self._map(node.tpdo[n], layout, TPDO_COB_BASE[n] + nid, 1)
+                node.tpdo[n].add_callback(partial(self._on_tpdo, axis, n))
+            node.rpdo.save()  # type: ignore[no-untyped-call]
+            node.tpdo.save()  # type: ignore[no-untyped-call]
         except SdoAbortedError as exc:
             raise CanopenConfigError(
                 f"node {node.id} refused its PDO mapping: {abort_words(exc.code)}"
@@ -298,11 +306,11 @@ class CanopenDrive:
     def _on_tpdo(self, axis: int, n: int, pdo: PdoMap) -> None:
         values = {(axis, v.index, v.subindex): int(v.raw) for v in pdo}
         with self._rx:
-            self._rx_current[(axis, n)] = values  # type: ignore[assignment]
+            self._rx_current[(axis, n)] = values
             if len(self._rx_current) == 2 * len(TPDO_MAP):
                 merged: dict[tuple[int, int, int], int] = {}
                 for part in self._rx_current.values():
-                    merged.update(part)  # type: ignore[arg-type]
+                    merged.update(part)
                 self._rx_sets.append(_Set(merged))
                 self._rx_current = {}
                 self._rx.notify_all()
@@ -326,7 +334,7 @@ class CanopenDrive:
         return round(self.period_s * self._rate_hz)
 
     def nmt_states(self) -> dict[int, str]:
-        return {node.id: node.nmt.state for node in self.nodes}
+        return {nid: node.nmt.state for nid, node in zip(self.node_ids, self.nodes, strict=True)}
 
     def telemetry(self) -> DriveTelemetry:
         with self._lock:

@@ -31,7 +31,7 @@ from typing import Any
 
 import canopen
 import numpy as np
-from canopen.sdo import SdoAbortedError
+from canopen.sdo.exceptions import SdoAbortedError
 
 from app.drive.canopen import cia402
 from app.drive.canopen.object_dictionary import (
@@ -85,6 +85,7 @@ class DriveTwin:
         if len(node_ids) != 2:
             raise ValueError(f"the twin has one node per winch L2, L3: got {len(node_ids)} ids")
         self.sim = sim
+        self.node_ids = tuple(node_ids)
         self.interface, self.channel = interface, channel
         self.nodes = [canopen.LocalNode(nid, load_dictionary(eds_path, nid)) for nid in node_ids]
         self.network = canopen.Network()
@@ -116,16 +117,16 @@ class DriveTwin:
         self.network.subscribe(SYNC_COB_ID, self._on_sync)
         for axis, node in enumerate(self.nodes):
             self.network.add_node(node)
-            node.add_write_callback(partial(self._on_write, axis))
+            node.add_write_callback(partial(self._on_write, axis))  # type: ignore[no-untyped-call]
             for n in RPDO_COB_BASE:
                 self._subscribe_rpdo(axis, n)
             self._publish_axis(axis, self.sim.telemetry(), None)
-            self.network.send_message(0x700 + node.id, bytes([0]))  # boot-up
+            self.network.send_message(0x700 + self.node_ids[axis], bytes([0]))  # boot-up
             node.nmt.state = "PRE-OPERATIONAL"  # starts the heartbeat producer (0x1017)
 
     def stop(self) -> None:
         for node in self.nodes:
-            node.nmt.stop_heartbeat()
+            node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
         self.network.disconnect()
 
     def silence(self) -> None:
@@ -133,7 +134,7 @@ class DriveTwin:
         with self._lock:
             self._silent = True
             for node in self.nodes:
-                node.nmt.stop_heartbeat()
+                node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
                 self.network.unsubscribe(node.sdo.rx_cobid)
 
     # --- receive ------------------------------------------------------------------------

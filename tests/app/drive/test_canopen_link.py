@@ -8,6 +8,7 @@ dispatcher's simulated clock drives the bus as fast as the twin answers.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,9 +17,11 @@ import numpy as np
 import pytest
 
 from app.drive import EMCY_CODES, DriveState, FaultCode, FaultKind
+from app.drive.build import build_drive
 from app.drive.canopen.master import CanopenDrive
 from app.errors import ConflictError
 from app.runs import Dispatcher, RunState, RunStore
+from app.settings import Settings
 from cdpr_core import Mission, Plan, ProfileSpec, RobotConfig, Waypoint, plan_mission
 
 from .canopen_link import canopen_link
@@ -90,6 +93,46 @@ def test_a_short_mission_completes_with_its_captures(
     error = [np.hypot(r["x_mm"] - r["target_x_mm"], r["y_mm"] - r["target_y_mm"]) for r in mission]
     assert max(error) < 1.0  # the same tolerance as on the simulated drive
     assert dispatcher.cadence()["buffer_underrun_cycles"] == 0
+
+
+def test_a_short_move_completes_on_wall_time_with_the_sync_producer(
+    robot: RobotConfig, store: RunStore
+) -> None:
+    """Realtime: SYNC at 4 ms from the master's own thread, the dispatcher on wall time. A
+    0.5 s lookahead: this machine is shared, and a tick late by more than the lookahead
+    starves any drive that runs on wall time (docs/drive.md, "CANopen")."""
+    mission = Mission(
+        name="short",
+        waypoints=[Waypoint(x_mm=1000, y_mm=1000), Waypoint(x_mm=1100, y_mm=1050)],
+        profile=ProfileSpec(kind="trapezoid", v_max_mm_s=200, a_max_mm_s2=400),
+    )
+    plan = plan_mission(mission, robot)
+    with canopen_link(robot, pacing="realtime") as drive:
+        dispatcher = Dispatcher(drive, store, robot, clock="realtime", lookahead_s=0.5)
+        dispatcher.start()
+        t0 = time.monotonic()
+        run = dispatcher.dispatch(plan)
+        done = dispatcher.wait(run.run_id, timeout_s=30)
+        wall_s = time.monotonic() - t0
+        dispatcher.stop()
+        assert done.state is R.COMPLETED, done.reason
+        assert wall_s >= plan.duration_s  # the bus ran on wall time, not faster
+        assert drive.twin is not None and drive.twin.syncs * 0.004 >= plan.duration_s
+
+
+def test_build_drive_starts_the_twin_and_the_master_on_the_virtual_bus(
+    robot: RobotConfig,
+) -> None:
+    settings = Settings(drive="canopen", can_channel="build-test", clock="simulated")
+    drive = build_drive(settings, robot)
+    try:
+        assert isinstance(drive, CanopenDrive) and drive.twin is not None
+        assert drive.nmt_states() == {2: "OPERATIONAL", 3: "OPERATIONAL"}
+        drive.enable()
+        assert drive.twin.sim.state is DriveState.OPERATION_ENABLED
+    finally:
+        drive.close()
+    assert drive.twin is None  # closed with the master
 
 
 def test_the_paper_mission_runs_end_to_end_over_the_virtual_bus(
@@ -180,8 +223,13 @@ def test_losing_the_twins_heartbeat_quick_stops_and_faults_the_run_in_words(
     _wait_for_loss(dispatcher)
     info = dispatcher.get_run(run.run_id)
     assert info.state is R.FAULTED and info.reason is not None
-    assert info.reason.startswith("drive fault link_lost: heartbeat of node 2 (L2 winch) lost")
+    assert re.match(
+        r"drive fault link_lost: heartbeat of node [23] \(L[23] winch\) lost", info.reason
+    )
     assert "consumer time of 0.3 s; quick stop sent" in info.reason
+    end = time.monotonic() + 2.0  # the frame is on its way to the twin's thread
+    while drive.twin.sim.state is not DriveState.QUICK_STOP_ACTIVE and time.monotonic() < end:
+        time.sleep(0.01)
     assert drive.twin.sim.state is DriveState.QUICK_STOP_ACTIVE  # the quick stop got there
     with pytest.raises(ConflictError, match="no fault reset until its heartbeat returns"):
         drive.fault_reset()

@@ -106,6 +106,12 @@ def main() -> None:
         twin.record_sync_times = False
         cadence = dispatcher.cadence()
         report = dispatcher.report(run.run_id)
+        rows = [r for r in dispatcher.telemetry(run.run_id) if r["phase"] == "mission"]
+        path_error = [
+            float(np.hypot(r["x_mm"] - r["target_x_mm"], r["y_mm"] - r["target_y_mm"]))
+            for r in rows
+            if r["x_mm"] is not None
+        ]
         dispatcher.stop()
         store.close()
     notifier.stop()
@@ -144,7 +150,10 @@ def main() -> None:
         f"cycles {cadence['buffer_underrun_cycles']}, wall-clock underrun ticks "
         f"{cadence['wall_clock_underrun_ticks']}"
     )
-    print(f"final: {report['run']['reason']}; period {period_s * 1000:g} ms")
+    print(
+        f"final: {report['run']['reason']}; path error (string pots vs plan, 50 Hz rows) max "
+        f"{max(path_error, default=float('nan')):.3f} mm; period {period_s * 1000:g} ms"
+    )
 
 
 def robot_rate(drive: CanopenDrive) -> float:

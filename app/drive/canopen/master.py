@@ -144,6 +144,7 @@ class CanopenDrive:
         eds_path: Path | str = EDS_PATH,
         pacing: Pacing = "lockstep",
         heartbeat_ms: int = 100,
+        heartbeat_consumer_ms: int = 500,
         control_rate_hz: float = 1000.0,
         twin: DriveTwin | None = None,
     ) -> None:
@@ -160,7 +161,15 @@ class CanopenDrive:
         self._check_rate(control_rate_hz)
         self.pacing: Pacing = pacing
         self.heartbeat_ms = heartbeat_ms
-        self.consumer_s = 3 * heartbeat_ms / 1000.0  # 0x1016: three producer periods
+        # 0x1016. Five producer periods, not the usual three: the twin's heartbeat thread
+        # shares one interpreter with the master and the dispatcher, and on a loaded
+        # machine it was seen 350 ms late (a false loss). A real drive's producer is steadier.
+        if heartbeat_consumer_ms <= heartbeat_ms:
+            raise CanopenConfigError(
+                f"the heartbeat consumer time ({heartbeat_consumer_ms} ms) must exceed the "
+                f"producer time ({heartbeat_ms} ms)"
+            )
+        self.consumer_s = heartbeat_consumer_ms / 1000.0
         self.twin = twin
         self.owns_twin = False  # close() stops the twin too (build_drive's)
         self._rate_hz = float(control_rate_hz)

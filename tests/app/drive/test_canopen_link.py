@@ -226,7 +226,7 @@ def test_losing_the_twins_heartbeat_quick_stops_and_faults_the_run_in_words(
     assert re.match(
         r"drive fault link_lost: heartbeat of node [23] \(L[23] winch\) lost", info.reason
     )
-    assert "consumer time of 0.3 s; quick stop sent" in info.reason
+    assert "consumer time of 0.5 s; quick stop sent" in info.reason
     end = time.monotonic() + 2.0  # the frame is on its way to the twin's thread
     while drive.twin.sim.state is not DriveState.QUICK_STOP_ACTIVE and time.monotonic() < end:
         time.sleep(0.01)

@@ -218,11 +218,7 @@ class CanopenDrive:
             for node in self.nodes:
                 node.nmt.state = "OPERATIONAL"
             self.started = True
-            if self.pacing == "realtime":
-                self._sync_thread = threading.Thread(
-                    target=self._produce_sync, name="canopen-sync", daemon=True
-                )
-                self._sync_thread.start()
+            self._start_sync()
             first = self._next_set()
             if first is None:
                 raise CanopenConfigError(self._lost.message if self._lost else "no PDO answer")
@@ -244,19 +240,27 @@ class CanopenDrive:
             self.twin.stop()
             self.twin = None
 
-    def _produce_sync(self) -> None:
+    def _start_sync(self) -> None:
+        if self.pacing == "realtime":
+            self._sync_stop = threading.Event()
+            self._sync_thread = threading.Thread(
+                target=self._produce_sync, args=(self._sync_stop,), name="canopen-sync", daemon=True
+            )
+            self._sync_thread.start()
+
+    def _produce_sync(self, stop: threading.Event) -> None:
         """SYNC at the cycle period. Not python-canopen's producer: python-can's periodic
         task catches up after a stall with a burst of SYNCs, and a drive slaved to SYNC would
         run through its setpoint buffer in that burst. Here a late SYNC is only late."""
         next_at = time.monotonic()
-        while not self._sync_stop.is_set():
+        while not stop.is_set():
             next_at += self.period_s
             delay = next_at - time.monotonic()
             if delay > 0:
-                self._sync_stop.wait(delay)
+                stop.wait(delay)
             else:
                 next_at = time.monotonic()  # behind: start the schedule again from now
-            if self._lost is None and not self._sync_stop.is_set():
+            if self._lost is None and not stop.is_set():
                 self.network.sync.transmit()
 
     def _wait_heartbeat(self, axis: int) -> None:
@@ -412,6 +416,7 @@ class CanopenDrive:
                     )
                 self._lost = None
                 self._fault = None
+                self._start_sync()  # the heartbeat is back: SYNC again
             if self._state is not S.FAULT and self._fault is None:
                 raise ConflictError(
                     f"the drive is {self._state}, not in fault: there is nothing to reset",

@@ -99,8 +99,8 @@ def test_a_short_move_completes_on_wall_time_with_the_sync_producer(
     robot: RobotConfig, store: RunStore
 ) -> None:
     """Realtime: SYNC at 4 ms from the master's own thread, the dispatcher on wall time. A
-    0.5 s lookahead: this machine is shared, and a tick late by more than the lookahead
-    starves any drive that runs on wall time (docs/drive.md, "CANopen")."""
+    1 s lookahead: this machine is shared, and a tick late by more than the lookahead
+    starves any drive that runs on wall time (docs/drive.md, "CANopen", measured)."""
     mission = Mission(
         name="short",
         waypoints=[Waypoint(x_mm=1000, y_mm=1000), Waypoint(x_mm=1100, y_mm=1050)],
@@ -108,7 +108,7 @@ def test_a_short_move_completes_on_wall_time_with_the_sync_producer(
     )
     plan = plan_mission(mission, robot)
     with canopen_link(robot, pacing="realtime") as drive:
-        dispatcher = Dispatcher(drive, store, robot, clock="realtime", lookahead_s=0.5)
+        dispatcher = Dispatcher(drive, store, robot, clock="realtime", lookahead_s=1.0)
         dispatcher.start()
         t0 = time.monotonic()
         run = dispatcher.dispatch(plan)
@@ -233,6 +233,14 @@ def test_losing_the_twins_heartbeat_quick_stops_and_faults_the_run_in_words(
     assert drive.twin.sim.state is DriveState.QUICK_STOP_ACTIVE  # the quick stop got there
     with pytest.raises(ConflictError, match="no fault reset until its heartbeat returns"):
         drive.fault_reset()
+    for node in drive.twin.nodes:  # the drive is back: the link recovers with a fault reset
+        node.nmt.start_heartbeat(100)
+    drive.nodes[0].nmt.wait_for_heartbeat(2.0)
+    drive.nodes[1].nmt.wait_for_heartbeat(2.0)
+    dispatcher.fault_reset()
+    assert drive.state is DriveState.SWITCH_ON_DISABLED and drive.telemetry().fault is None
+    dispatcher.enable()
+    assert drive.telemetry().state is DriveState.OPERATION_ENABLED
 
 
 def test_a_twin_gone_silent_ends_the_run_faulted(

@@ -119,6 +119,21 @@ class Settings(BaseSettings):
     log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
         "info", description="The server's log level"
     )
+    # The drive link (docs/drive.md, "CANopen"): the simulator in-process, or CiA 402 over
+    # CANopen. With "canopen" on the "virtual" interface the console also starts the twin.
+    drive: Literal["simulated", "canopen"] = Field(
+        "simulated", description="'canopen' drives the winches over CANopen (CiA 402)"
+    )
+    can_interface: str = Field(
+        "virtual", description="python-can interface: 'virtual' (the twin), 'socketcan', ..."
+    )
+    can_channel: str = Field("cdpr", description="python-can channel, e.g. 'can0' for SocketCAN")
+    can_node_ids: tuple[int, int] = Field(
+        (2, 3), description="CANopen node ids of the L2 and L3 winch drives (1..127), JSON list"
+    )
+    can_cycle_period_ms: float = Field(
+        4.0, description="SYNC and interpolation period, ms (refused when the bus cannot carry it)"
+    )
 
     @property
     def user_missions_dir(self) -> Path:

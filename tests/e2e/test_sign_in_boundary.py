@@ -74,6 +74,8 @@ def sign_in(page: Any, url: str) -> None:
 def test_a_page_on_another_port_cannot_use_the_cookie(
     console: Console, playwright: Any, tmp_path: Path, elsewhere: str
 ) -> None:
+    if console.api("GET", "/api/v1/drive")["estop_latched_at"]:  # an earlier test's stop
+        console.api("POST", "/api/v1/drive/reset")
     console.api("POST", "/api/v1/drive/enable")
     context = launch_client(playwright, tmp_path / "profile")
     try:

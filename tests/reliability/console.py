@@ -168,7 +168,10 @@ def ok(response: httpx.Response, *statuses: int) -> Any:
 
 
 def start_run(client: httpx.Client, mission_name: str = "paper_example") -> str:
-    """Enable, home, plan a saved mission and dispatch it; the run id."""
+    """Acknowledge a latched emergency stop (an earlier trial's), enable, home, plan a saved
+    mission and dispatch it; the run id."""
+    if ok(client.get("/drive"))["estop_latched_at"]:
+        ok(client.post("/drive/reset"))
     ok(client.post("/drive/enable"))
     ok(client.post("/drive/home"))
     plan = ok(client.post("/plans", json={"mission_name": mission_name}))

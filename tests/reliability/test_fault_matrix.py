@@ -100,7 +100,10 @@ def test_a_fault_stops_the_run_within_the_stopping_distance_and_recovers(
     assert states == ["queued", "running", "faulted"]
     messages = [e["message"] for e in out.events]
     if kind == "stalled_feeder":  # the drive's reaction, to rest, is in the run's record
-        assert messages[-1] == "at rest after the stop (quick_stop_active), holding"
+        assert messages[-2:] == [
+            "at rest after the stop (quick_stop_active), holding",
+            "at rest: the drive is free for the next run",
+        ]
     else:
         assert "fault_reaction_active -> fault: fault reaction done, power off, brakes on" in (
             messages

@@ -9,12 +9,10 @@ outside the folder.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import os
 import re
-import secrets
 import struct
 import zlib
 from pathlib import Path
@@ -25,6 +23,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from cdpr_core import CdprError, InputError
+from cdpr_core._files import atomic_write_bytes
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CAPTURES_DIR = "captures"
@@ -112,22 +111,7 @@ def store_png(data_dir: str | os.PathLike[str], png_bytes: bytes) -> str:
     if path.exists():
         return name
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{name}.{secrets.token_hex(6)}.tmp"
-    try:
-        with open(tmp, "xb") as handle:
-            handle.write(png_bytes)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)  # make the rename itself durable
-    finally:
-        os.close(dir_fd)
+    atomic_write_bytes(path, png_bytes)
     return name
 
 

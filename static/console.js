@@ -3,10 +3,13 @@
 // Every request carries the http-only cdpr_token cookie set by POST /login.
 "use strict";
 
-const RUNS_PERIOD_MS = 2000;
+const RUNS_PERIOD_MS = 1000; // the progress column is live during a run
 const DRIVE_PERIOD_MS = 1000;
+const ACTIVE = new Set(["queued", "running", "paused"]);
 const $ = (id) => document.getElementById(id);
-const state = { role: null, chosenRun: null, timers: [] };
+// approach: run_id -> the approach leg's length in mm (from the run's "queued" event).
+// reportOf: run_id -> the state its shown report was built at (rebuilt when it changes).
+const state = { role: null, chosenRun: null, timers: [], approach: new Map(), reportOf: new Map() };
 
 class ApiError extends Error {
   constructor(status, detail) {
@@ -35,11 +38,18 @@ async function api(path, options = {}) {
   return body;
 }
 
-function say(text, isError = false) {
+// One message at a time, tagged with what it is about, so that the state it describes
+// clears it (a good answer from the same source), not a reload.
+function say(text, isError = false, source = "") {
   const box = $("message");
   box.textContent = text;
-  box.classList.toggle("error", isError);
-  box.hidden = !text;
+  box.title = text; // the strip is one line high: the full text on hover
+  box.dataset.source = text ? source : "";
+  box.classList.toggle("error", Boolean(text) && isError);
+}
+
+function unsay(source) {
+  if ($("message").dataset.source === source) say("");
 }
 
 function el(tag, text, className) {
@@ -53,10 +63,20 @@ function fmt(value, digits = 1) {
   return typeof value === "number" && Number.isFinite(value) ? value.toFixed(digits) : "—";
 }
 
+const pad = (n) => String(n).padStart(2, "0");
+
+// "YYYY-MM-DD HH:MM:SS" in the operator's local time, from an ISO UTC time.
 function when(iso) {
   if (!iso) return "—";
-  const date = new Date(iso);
-  return Number.isNaN(date.getTime()) ? iso : date.toLocaleTimeString([], { hour12: false });
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ` +
+    `${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
+}
+
+// How a run is named everywhere on the page: "2026-12-18 11:50:02 · east_wall · 3dca2d29".
+function runLabel(run) {
+  return `${when(run.started_at || run.created_at)} · ${run.mission_name} · ${String(run.run_id).slice(0, 8)}`;
 }
 
 // --- sign-in -----------------------------------------------------------------------
@@ -71,6 +91,18 @@ function showLogin(reason) {
   $("scene-note").hidden = false;
   $("scene-note").textContent = "Sign in to open the 3D scene.";
   $("login-error").textContent = reason || "";
+  // Signed out, the lists are unknown, not empty.
+  const body = $("runs").querySelector("tbody");
+  const row = el("tr");
+  const cell = el("td", "sign in to see runs", "muted");
+  cell.colSpan = 3;
+  row.append(cell);
+  body.replaceChildren(row);
+  $("report").className = "muted";
+  $("report").textContent = "Sign in to see reports.";
+  state.chosenRun = null;
+  state.reportOf.clear();
+  showDrive(null);
   const dialog = $("login");
   if (!dialog.open) dialog.showModal();
   $("token").focus();
@@ -80,6 +112,8 @@ function signedIn(role) {
   state.role = role;
   $("session").textContent = `signed in: ${role}`;
   $("logout").hidden = false;
+  $("report").className = "muted";
+  $("report").textContent = "Pick a run to see its report.";
   const frame = $("scene");
   if (role === "operator") {
     if (!frame.getAttribute("src")) frame.setAttribute("src", "/scene/");
@@ -133,35 +167,100 @@ function stopPolling() {
   state.timers = [];
 }
 
-function handle(error) {
+function handle(error, source = "") {
   if (error instanceof ApiError && error.status === 401) {
     showLogin("Your session ended: sign in again.");
   } else {
-    say(error.message, true);
+    say(error.message, true, source);
   }
 }
 
 async function refreshDrive() {
   try {
-    const drive = await api("/api/v1/drive");
-    const pill = $("drive-state");
-    const fault = drive.fault ? ` — fault: ${drive.fault.message}` : "";
-    pill.textContent = `drive: ${drive.state}${drive.homed ? ", homed" : ""}${fault}`;
-    pill.classList.toggle("fault", Boolean(drive.fault));
-    pill.classList.toggle("ok", drive.state === "operation_enabled" && !drive.fault);
+    showDrive(await api("/api/v1/drive"));
+    unsay("drive");
   } catch (error) {
     if (error instanceof ApiError && error.status === 401) handle(error);
+  }
+}
+
+// The drive in words (GET /drive's status), the CiA 402 name in the tooltip, the next
+// step beside it, and the emergency stop's latch as the server has it: a latch pressed on
+// another page, or before a reload, shows too. null: nothing known (signed out).
+function showDrive(drive) {
+  const pill = $("drive-state");
+  const next = $("next-step");
+  const status = drive && drive.status;
+  pill.textContent = status ? status.label : "drive: —";
+  pill.title = status ? `CiA 402 state: ${status.cia402}` : "drive state";
+  const latched = Boolean(drive && drive.estop_latched_at);
+  pill.classList.toggle("fault", latched || Boolean(drive && drive.fault));
+  pill.classList.toggle("ok", Boolean(status) && !latched && (status.label === "Ready" || status.label === "Moving"));
+  next.textContent = status && status.next_step ? `Next: ${status.next_step}` : "";
+  next.hidden = !next.textContent;
+  const latch = $("latch");
+  latch.hidden = !latched;
+  if (latched) {
+    $("latch-text").textContent =
+      `EMERGENCY STOP LATCHED since ${when(drive.estop_latched_at)}` +
+      (status && status.next_step ? ` — ${status.next_step}` : "");
+    const ack = $("acknowledge");
+    ack.disabled = state.role !== "operator";
+    ack.title = ack.disabled
+      ? "Acknowledging needs the operator role"
+      : "POST /api/v1/drive/reset: acknowledge the emergency stop (then Enable)";
+    unsay("estop"); // a stop that was not accepted here was accepted since
+  }
+}
+
+async function acknowledge() {
+  try {
+    showDrive(await api("/api/v1/drive/reset", { method: "POST" }));
+    unsay("ack");
+  } catch (error) {
+    handle(error, "ack");
   }
 }
 
 async function refreshRuns() {
   try {
     const list = await api("/api/v1/runs?limit=20");
-    showRuns(list.runs || []);
-    if (state.chosenRun) await showReport(state.chosenRun, false);
+    const runs = list.runs || [];
+    await learnApproaches(runs);
+    showRuns(runs);
+    unsay("runs");
+    const chosen = runs.find((r) => r.run_id === state.chosenRun);
+    // A report is rebuilt while its run changes, not every second.
+    if (chosen && (ACTIVE.has(chosen.state) || state.reportOf.get(chosen.run_id) !== chosen.state)) {
+      await showReport(chosen.run_id, false);
+      state.reportOf.set(chosen.run_id, chosen.state);
+    }
   } catch (error) {
-    handle(error);
+    handle(error, "runs");
   }
+}
+
+// Progress counts the mission's samples only; a run that starts away from the mission's
+// start drives an approach leg first, which its "queued" event states (approach_mm).
+async function learnApproaches(runs) {
+  for (const run of runs) {
+    if (!ACTIVE.has(run.state) || state.approach.has(run.run_id)) continue;
+    try {
+      const { events } = await api(`/api/v1/runs/${encodeURIComponent(run.run_id)}/events`);
+      const queued = (events || []).find((e) => e.kind === "state" && e.data && e.data.state === "queued");
+      if (queued) state.approach.set(run.run_id, Number(queued.data.approach_mm) || 0);
+    } catch (error) {
+      if (error instanceof ApiError && error.status === 401) throw error;
+    }
+  }
+}
+
+// The run's own progress, as REST gives it; "approach" while the approach leg runs.
+function progressText(run) {
+  const progress = run.progress || 0;
+  const approaching = (run.state === "running" || run.state === "paused") && progress === 0 &&
+    (state.approach.get(run.run_id) || 0) > 0;
+  return approaching ? "approach" : `${Math.floor(100 * progress)} %`;
 }
 
 function showRuns(runs) {
@@ -170,7 +269,7 @@ function showRuns(runs) {
   if (!runs.length) {
     const row = el("tr");
     const cell = el("td", "no runs yet: dispatch a plan in the scene", "muted");
-    cell.colSpan = 4;
+    cell.colSpan = 3;
     row.append(cell);
     body.append(row);
     return;
@@ -180,13 +279,12 @@ function showRuns(runs) {
     row.dataset.runId = run.run_id;
     row.tabIndex = 0;
     if (run.run_id === state.chosenRun) row.classList.add("chosen");
-    row.append(
-      el("td", when(run.started_at || run.created_at)),
-      el("td", run.mission_name),
-      el("td", run.state, `state-${run.state}`),
-      el("td", `${Math.round(100 * (run.progress || 0))}%`, "num"),
-    );
-    row.title = run.reason || run.run_id;
+    const done = el("td", progressText(run), "num progress");
+    done.dataset.progress = String(run.progress || 0); // the figure REST gave, unrounded
+    const label = runLabel(run);
+    const stateText = run.stopping ? `${run.state}, stopping` : run.state;
+    row.append(el("td", label, "run-label"), el("td", stateText, `state state-${run.state}`), done);
+    row.title = run.reason ? `${label}: ${run.reason}` : label;
     const choose = () => {
       state.chosenRun = run.run_id;
       body.querySelectorAll("tr").forEach((r) => r.classList.toggle("chosen", r === row));
@@ -213,16 +311,20 @@ function reportView(report) {
   const wrap = el("div");
   const run = report.run || {};
   wrap.append(
-    el("p", `Run ${run.run_id ? run.run_id.slice(0, 8) : ""} of ${report.mission_name}: ${run.state}` +
-      (run.reason ? ` (${run.reason})` : "")),
+    el("p", `${run.run_id ? runLabel(run) : report.mission_name}: ${run.state}` +
+      (run.reason ? ` (${run.reason})` : ""), "report-run"),
     el("p", `Defects captured: ${report.n_captured} of ${report.n_defects}; ` +
       `largest capture error ${fmt(report.max_capture_error_mm, 2)} mm, ` +
       `largest path error ${fmt(report.max_path_error_mm, 2)} mm; ` +
       `planned ${fmt(report.duration_planned_s, 2)} s.`),
   );
-  const table = el("table");
+  const table = el("table", null, "report-table");
   const head = el("tr");
-  ["#", "label", "target (mm)", "reached (mm)", "error", "status"].forEach((h) => head.append(el("th", h)));
+  // Fixed columns, one line each: a long label is cut with an ellipsis, whole in its title.
+  // Where it was reached is in the error's title: the error says how well.
+  [["#", "num idx"], ["label", "label"], ["captured", "time"], ["target (mm)", "num xy"],
+    ["error (mm)", "num err"], ["status", "status"]]
+    .forEach(([h, c]) => head.append(el("th", h, c)));
   table.append(el("thead"));
   table.tHead.append(head);
   const body = el("tbody");
@@ -230,13 +332,21 @@ function reportView(report) {
     const row = el("tr");
     const target = d.target_mm ? `${fmt(d.target_mm[0])}, ${fmt(d.target_mm[1])}` : "—";
     const reached = d.reached_mm ? `${fmt(d.reached_mm[0])}, ${fmt(d.reached_mm[1])}` : "—";
+    const error = el("td", d.error_mm === null || d.error_mm === undefined ? "—" : fmt(d.error_mm, 2), "num err");
+    error.title = `reached (mm): ${reached}`;
+    const label = el("td", d.label || "", "label");
+    label.title = d.label || "";
+    const captured = el("td", d.captured_at ? when(d.captured_at).slice(11) : "—", "time");
+    if (d.captured_at) {
+      captured.title = `${when(d.captured_at)}` + (typeof d.t_s === "number" ? `, ${fmt(d.t_s, 2)} s into the run` : "");
+    }
     row.append(
-      el("td", d.waypoint + 1, "num"),
-      el("td", d.label || ""),
-      el("td", target, "num"),
-      el("td", reached, "num"),
-      el("td", d.error_mm === null || d.error_mm === undefined ? "—" : `${fmt(d.error_mm, 2)} mm`, "num"),
-      el("td", d.status),
+      el("td", d.waypoint + 1, "num idx"),
+      label,
+      captured,
+      el("td", target, "num xy"),
+      error,
+      el("td", d.status, "status"),
     );
     body.append(row);
   }
@@ -263,11 +373,12 @@ function reportView(report) {
 async function emergencyStop() {
   try {
     const result = await api("/api/v1/estop", { method: "POST" });
-    const drive = result && result.drive ? result.drive.state : "stopping";
-    say(`Emergency stop accepted: the drive is ${drive}.`, true);
+    // The latch strip says it from now on, until it is acknowledged: no message of its own.
+    if (result && result.drive) showDrive(result.drive);
+    unsay("estop");
     refreshDrive();
   } catch (error) {
-    say(`EMERGENCY STOP NOT ACCEPTED: ${error.message} — cut the power at the cabinet.`, true);
+    say(`EMERGENCY STOP NOT ACCEPTED: ${error.message} — cut the power at the cabinet.`, true, "estop");
     if (error instanceof ApiError && error.status === 401) showLogin("Sign in, then press the emergency stop again.");
   }
 }
@@ -279,6 +390,7 @@ async function main() {
   $("login-form").addEventListener("submit", login);
   $("logout").addEventListener("click", logout);
   $("refresh").addEventListener("click", refreshRuns);
+  $("acknowledge").addEventListener("click", acknowledge);
   try {
     const session = await api("/session");
     signedIn(session.role);

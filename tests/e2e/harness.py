@@ -114,6 +114,19 @@ class Console:
         return self.log_path.read_text(errors="replace")
 
 
+def acknowledged(console: Console) -> bool:
+    """Acknowledge a latched emergency stop (POST /drive/reset) if there is one; False while
+    it is refused because the platform is still coming to rest (poll it with wait_for)."""
+    if console.api("GET", "/api/v1/drive")["estop_latched_at"] is None:
+        return True
+    try:
+        console.api("POST", "/api/v1/drive/reset")
+    except ApiError as exc:
+        if exc.status != 409:
+            raise
+    return console.api("GET", "/api/v1/drive")["estop_latched_at"] is None
+
+
 @contextmanager
 def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console]:
     """The real app (create_app) under uvicorn in a subprocess, on temporary folders."""

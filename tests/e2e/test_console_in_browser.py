@@ -10,7 +10,14 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from tests.e2e.harness import VIEWER_TOKEN, Console, SceneClient, pixel_std, wait_for
+from tests.e2e.harness import (
+    VIEWER_TOKEN,
+    Console,
+    SceneClient,
+    acknowledged,
+    pixel_std,
+    wait_for,
+)
 
 
 def waypoints(console: Console) -> list[dict[str, Any]]:
@@ -154,7 +161,7 @@ def test_the_emergency_stop_stops_the_drive_from_any_signed_in_page(
     viewer = open_client(VIEWER_TOKEN)  # the page's stop works for viewers too
     viewer.page.locator("#session").get_by_text("viewer").wait_for()
     viewer.page.click("#estop")
-    viewer.page.get_by_text("Emergency stop accepted").wait_for()
+    viewer.page.locator("#latch", has_text="EMERGENCY STOP LATCHED").wait_for()
     stopped = wait_for(
         "the drive to stop",
         lambda: (
@@ -163,3 +170,7 @@ def test_the_emergency_stop_stops_the_drive_from_any_signed_in_page(
         ),
     )
     assert stopped
+    # Acknowledging needs the operator: the viewer's button says so; the next tests need
+    # the latch gone, so it is acknowledged over REST once the platform is at rest.
+    assert viewer.page.locator("#acknowledge").is_disabled()
+    wait_for("the latch acknowledged", lambda: acknowledged(console))

@@ -20,6 +20,7 @@ from tests.e2e.harness import (
     VIEWPORT,
     ApiError,
     Console,
+    acknowledged,
     ensure_chromium,
     free_port,
     launch_client,
@@ -94,11 +95,12 @@ def test_a_page_on_another_port_cannot_use_the_cookie(
         assert console.api("GET", "/api/v1/drive")["state"] == "operation_enabled"
         # The console's own page still can (same origin): its e-stop button, a cookie POST.
         page.click("#estop")
-        page.locator("#message", has_text="Emergency stop accepted").wait_for()
+        page.locator("#latch", has_text="EMERGENCY STOP LATCHED").wait_for()
     finally:
         context.close()
         with contextlib.suppress(ApiError):
             console.api("POST", "/api/v1/drive/disable")
+        wait_for("the latch acknowledged", lambda: acknowledged(console))
 
 
 def test_plain_http_from_another_machine_says_why_sign_in_cannot_work(

@@ -74,9 +74,10 @@ function when(iso) {
     `${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
 }
 
-// How a run is named everywhere on the page: "2026-12-18 11:50:02 · east_wall · 3dca2d29".
+// How a run is named everywhere on the page: "2026-12-18 11:50:02 · east_wall · 3dca2d29",
+// from its dispatch time (created_at: always there, so the name never changes).
 function runLabel(run) {
-  return `${when(run.started_at || run.created_at)} · ${run.mission_name} · ${String(run.run_id).slice(0, 8)}`;
+  return `${when(run.created_at)} · ${run.mission_name} · ${String(run.run_id).slice(0, 8)}`;
 }
 
 // --- sign-in -----------------------------------------------------------------------
@@ -188,6 +189,7 @@ async function refreshDrive() {
 // step beside it, and the emergency stop's latch as the server has it: a latch pressed on
 // another page, or before a reload, shows too. null: nothing known (signed out).
 function showDrive(drive) {
+  if (drive && !state.role) return; // an answer that arrived after signing out
   const pill = $("drive-state");
   const next = $("next-step");
   const status = drive && drive.status;
@@ -200,6 +202,7 @@ function showDrive(drive) {
   next.hidden = !next.textContent;
   const latch = $("latch");
   latch.hidden = !latched;
+  if (!latched) unsay("ack"); // acknowledged meanwhile, here or elsewhere
   if (latched) {
     $("latch-text").textContent =
       `EMERGENCY STOP LATCHED since ${when(drive.estop_latched_at)}` +
@@ -264,6 +267,7 @@ function progressText(run) {
 }
 
 function showRuns(runs) {
+  if (!state.role) return; // an answer that arrived after signing out
   const body = $("runs").querySelector("tbody");
   body.replaceChildren();
   if (!runs.length) {

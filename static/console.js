@@ -9,7 +9,12 @@ const ACTIVE = new Set(["queued", "running", "paused"]);
 const $ = (id) => document.getElementById(id);
 // approach: run_id -> the approach leg's length in mm (from the run's "queued" event).
 // reportOf: run_id -> the state its shown report was built at (rebuilt when it changes).
-const state = { role: null, chosenRun: null, timers: [], approach: new Map(), reportOf: new Map() };
+// seen: run_id -> the highest progress heard (REST polls and telemetry frames interleave;
+// progress only grows, so the highest is the latest).
+const state = {
+  role: null, chosenRun: null, timers: [], socket: null,
+  approach: new Map(), reportOf: new Map(), seen: new Map(),
+};
 
 class ApiError extends Error {
   constructor(status, detail) {
@@ -161,11 +166,56 @@ function startPolling() {
   refreshDrive();
   state.timers.push(setInterval(refreshRuns, RUNS_PERIOD_MS));
   state.timers.push(setInterval(refreshDrive, DRIVE_PERIOD_MS));
+  openTelemetry();
 }
 
 function stopPolling() {
   state.timers.forEach(clearInterval);
+  state.timers.forEach(clearTimeout);
   state.timers = [];
+  const socket = state.socket;
+  state.socket = null;
+  if (socket) socket.close();
+}
+
+// Live between polls: the telemetry socket (the login cookie, this origin) carries the
+// active run with the same progress as REST, and the drive with its status and latch.
+const FRAME_DRAW_MS = 200; // frames come at 25 Hz; 5 Hz is enough to read
+function openTelemetry() {
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  const socket = new WebSocket(`${scheme}://${location.host}/api/v1/telemetry`);
+  state.socket = socket;
+  let drawnAt = 0;
+  socket.addEventListener("message", (event) => {
+    if (state.socket !== socket || performance.now() - drawnAt < FRAME_DRAW_MS) return;
+    drawnAt = performance.now();
+    let frame;
+    try {
+      frame = JSON.parse(event.data);
+    } catch (_) {
+      return;
+    }
+    if (frame.status) showDrive({ ...(frame.drive || {}), estop_latched_at: frame.estop_latched_at, status: frame.status });
+    if (frame.run) showProgress(frame.run);
+  });
+  socket.addEventListener("close", () => {
+    // The polls carry on meanwhile; try the socket again while still signed in.
+    if (state.socket === socket && state.role) state.timers.push(setTimeout(openTelemetry, 3000));
+  });
+}
+
+// One run's state and progress cells, in place (the row itself comes from the poll).
+function showProgress(run) {
+  const row = document.querySelector(`#runs tr[data-run-id="${CSS.escape(run.run_id)}"]`);
+  if (!row) return;
+  const progress = Math.max(run.progress || 0, state.seen.get(run.run_id) || 0);
+  state.seen.set(run.run_id, progress);
+  const cell = row.querySelector("td.progress");
+  cell.textContent = progressText({ ...run, progress });
+  cell.dataset.progress = String(progress);
+  const stateCell = row.querySelector("td.state");
+  stateCell.textContent = run.stopping ? `${run.state}, stopping` : run.state;
+  stateCell.className = `state state-${run.state}`;
 }
 
 function handle(error, source = "") {
@@ -283,11 +333,8 @@ function showRuns(runs) {
     row.dataset.runId = run.run_id;
     row.tabIndex = 0;
     if (run.run_id === state.chosenRun) row.classList.add("chosen");
-    const done = el("td", progressText(run), "num progress");
-    done.dataset.progress = String(run.progress || 0); // the figure REST gave, unrounded
     const label = runLabel(run);
-    const stateText = run.stopping ? `${run.state}, stopping` : run.state;
-    row.append(el("td", label, "run-label"), el("td", stateText, `state state-${run.state}`), done);
+    row.append(el("td", label, "run-label"), el("td", "", "state"), el("td", "", "num progress"));
     row.title = run.reason ? `${label}: ${run.reason}` : label;
     const choose = () => {
       state.chosenRun = run.run_id;
@@ -297,6 +344,7 @@ function showRuns(runs) {
     row.addEventListener("click", choose);
     row.addEventListener("keydown", (e) => e.key === "Enter" && choose());
     body.append(row);
+    showProgress(run);
   }
 }
 
@@ -327,7 +375,7 @@ function reportView(report) {
   // Fixed columns, one line each: a long label is cut with an ellipsis, whole in its title.
   // Where it was reached is in the error's title: the error says how well.
   [["#", "num idx"], ["label", "label"], ["captured", "time"], ["target (mm)", "num xy"],
-    ["error (mm)", "num err"], ["status", "status"]]
+    ["error", "num err"], ["status", "status"]]
     .forEach(([h, c]) => head.append(el("th", h, c)));
   table.append(el("thead"));
   table.tHead.append(head);
@@ -336,7 +384,7 @@ function reportView(report) {
     const row = el("tr");
     const target = d.target_mm ? `${fmt(d.target_mm[0])}, ${fmt(d.target_mm[1])}` : "—";
     const reached = d.reached_mm ? `${fmt(d.reached_mm[0])}, ${fmt(d.reached_mm[1])}` : "—";
-    const error = el("td", d.error_mm === null || d.error_mm === undefined ? "—" : fmt(d.error_mm, 2), "num err");
+    const error = el("td", d.error_mm === null || d.error_mm === undefined ? "—" : `${fmt(d.error_mm, 2)} mm`, "num err");
     error.title = `reached (mm): ${reached}`;
     const label = el("td", d.label || "", "label");
     label.title = d.label || "";

@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 
 from tests.e2e.harness import (
+    VIEWER_TOKEN,
     Console,
     SceneClient,
     acknowledged,
@@ -30,7 +31,7 @@ MISSION = {
     "name": "east_wall_row_2",
     "waypoints": [
         # Away from home (1000, 1000): the run drives an approach leg first.
-        {"x_mm": 400.0, "y_mm": 1100.0, "dwell_s": 1.0,
+        {"x_mm": 300.0, "y_mm": 1250.0, "dwell_s": 1.0,
          "label": "tube 5 weld at the north-east header, second row"},
         {"x_mm": 1500.0, "y_mm": 1150.0, "dwell_s": 1.0, "label": "tube 19 bulge"},
         {"x_mm": 1300.0, "y_mm": 600.0, "dwell_s": 1.0, "label": "tube 17 pit"},
@@ -51,6 +52,16 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
 def page_of(live: Console, playwright: Any, tmp_path: Path) -> Iterator[SceneClient]:
     client = SceneClient(live, launch_client(playwright, tmp_path / "operator"))
     client.page.locator("#session", has_text="operator").wait_for()
+    yield client
+    client.close()
+
+
+@pytest.fixture
+def viewer_page(live: Console, playwright: Any, tmp_path: Path) -> Iterator[SceneClient]:
+    """A viewer's page: no scene, whose start in a software renderer shares the page's
+    thread (same origin) and can hold its timers for seconds, longer than the approach."""
+    client = SceneClient(live, launch_client(playwright, tmp_path / "viewer"), VIEWER_TOKEN)
+    client.page.locator("#session", has_text="viewer").wait_for()
     yield client
     client.close()
 
@@ -112,9 +123,9 @@ def test_the_latch_shows_until_acknowledged_and_nothing_moves(
 
 
 def test_one_progress_figure_runs_named_alike_and_a_readable_report(
-    live: Console, page_of: SceneClient
+    live: Console, viewer_page: SceneClient
 ) -> None:
-    page = page_of.page
+    page = viewer_page.page
     wait_for("no latch left over", lambda: acknowledged(live))
     live.api("POST", "/api/v1/missions", MISSION)
     plan = live.api("POST", "/api/v1/plans", {"mission_name": MISSION["name"]})
@@ -122,6 +133,8 @@ def test_one_progress_figure_runs_named_alike_and_a_readable_report(
     live.api("POST", "/api/v1/drive/home")
     run = live.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"], "move_to_start": True})
     run_id = run["run_id"]
+    # Live from the telemetry socket (the polls are the fallback): it is open.
+    wait_for("the page's telemetry socket", lambda: page.evaluate("state.socket?.readyState") == 1)
     row = page.locator(f"#runs tr[data-run-id='{run_id}']")
     progress = row.locator("td.progress")
     # The approach leg (home to the mission's start) is named while it runs.

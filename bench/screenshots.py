@@ -162,6 +162,10 @@ def main() -> None:
         client.button("Replay run (measured over planned)").click()
         client.frame.get_by_text("Replaying run").first.wait_for()
         shoot.shot("10_run_replay", settle_s=4.0)
+
+        client.page.click("#estop")  # the header's stop: latched until acknowledged
+        client.page.locator("#latch", has_text="LATCHED").wait_for()
+        shoot.shot("11_page_estop_latched")
         client.close()
 
 

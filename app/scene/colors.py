@@ -22,8 +22,9 @@ PREVIEW_PLATFORM: RGB = (120, 220, 120)
 WAYPOINT: RGB = (200, 30, 140)
 WAYPOINT_SELECTED: RGB = (255, 230, 0)
 PATH_PLANNED: RGB = (20, 20, 20)
-PATH_MEASURED: RGB = (0, 170, 80)  # live
-PATH_REPLAYED: RGB = (0, 120, 200)  # a past run's
+# Measured paths are white: no colour of the map's scale, the cables or the markers.
+PATH_MEASURED: RGB = (255, 255, 255)  # live
+PATH_REPLAYED: RGB = (255, 255, 255)  # a past run's
 SEGMENT_BAD: RGB = (230, 20, 20)
 INFEASIBLE_RGBA = (200, 40, 40, 70)  # where the platform cannot hold still
 
@@ -64,7 +65,8 @@ def margin_legend_html(top_margin_n: float, feasible_percent: float) -> str:
     stops = ", ".join(css(c) for c in margin_colors(np.linspace(0, 1, 9)))
     r, g, b, a = INFEASIBLE_RGBA
     return (
-        '<div style="font-size:12px;line-height:1.4">'
+        # Padded on the right: the last figure of the scale ("77 N") is not clipped.
+        '<div style="font-size:12px;line-height:1.4;padding-right:14px">'
         "<div><b>Feasible area</b>: tension margin of T2, T3 to their limits "
         f"({html.escape(f'{feasible_percent:.0f}')}% of the frame)</div>"
         f'<div style="height:12px;border-radius:3px;background:linear-gradient(90deg,{stops})">'

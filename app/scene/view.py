@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import viser
@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from app.scene import colors
 from app.scene.units import ClickError, length_to_scene, to_scene, wall_point_mm
 from app.scene.wall_geometry import (
+    WALL_BORDER_MM,
     cable_segments_mm,
     cylinder_mesh,
     frame_bars_mm,
@@ -41,14 +42,19 @@ Z_OVERLAY_MM = 0.0
 Z_PATH_MM = 3.0
 Z_CABLE_MM = 6.0
 Z_MARKER_MM = 10.0
+CLICK_TARGET_BEHIND_MM = 5.0  # the click target's distance behind the membrane
 PLATFORM_SIZE_MM = (120.0, 90.0, 50.0)
+PLATFORM_OPACITY = 0.6  # the marker the platform sits on shows through it
 MARKER_RADIUS_MM = 22.0
 ANCHOR_RADIUS_MM = 30.0
 LABEL_OFFSET_MM = np.array([20.0, 20.0])  # a waypoint label beside its marker
+LABEL_BELOW_MM = np.array([20.0, -20.0])  # ... or below it, when an earlier one is there
+SAME_PLACE_MM = 60.0  # waypoints this close would have overlapping labels
 MAX_LABELS = 100
 CAMERA_FOV_DEG = 50.0
 _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
 
+LabelAnchor = Literal["bottom-left", "top-left"]
 WallClick = Callable[[viser.ClientHandle, float, float], None]
 MarkerClick = Callable[[viser.ClientHandle, int], None]
 MarkerDrag = Callable[[viser.ClientHandle, int, str, tuple[float, float] | None], None]
@@ -73,7 +79,7 @@ class WallView:
         self._marker_drag: MarkerDrag | None = None
         self._markers: Any = None
         self._marker_count = -1
-        self._labels: list[Any] = []
+        self._labels: list[tuple[Any, LabelAnchor]] = []  # (handle, anchor)
         self._scene.set_up_direction("+y")
         # No shadow maps: on a software renderer they cost more than the rest of the frame.
         self._scene.configure_default_lights(enabled=True, cast_shadow=False)
@@ -81,7 +87,9 @@ class WallView:
         self._draw_wall()
         self._draw_frame()
         self._workspace: Any = None
-        self._live_platform, self._live_cables = self._add_platform("/live", colors.PLATFORM)
+        self._live_platform, self._live_cables = self._add_platform(
+            "/live", colors.PLATFORM, body_opacity=PLATFORM_OPACITY
+        )
         self._ghost, self._ghost_cables = self._add_platform(
             "/preview", colors.PREVIEW_PLATFORM, opacity=0.55
         )
@@ -91,6 +99,7 @@ class WallView:
         self._bad = self._add_lines("/path/violations", colors.SEGMENT_BAD, 12.0)
         self._measured = self._add_lines("/path/measured", colors.PATH_MEASURED, 5.0)
         self._replayed = self._add_lines("/path/replayed", colors.PATH_REPLAYED, 5.0)
+        self.replayed_points = 0
         home = self.robot.home_mm
         self.show_live(home, None)
 
@@ -127,7 +136,7 @@ class WallView:
         positions = to_scene(
             np.stack([xs, np.full(xs.shape, y_min)], axis=1), tube_axis_z_mm(robot)
         )
-        tubes = self._scene.add_batched_meshes_simple(
+        self._scene.add_batched_meshes_simple(
             "/wall/tubes",
             vertices,
             faces,
@@ -148,7 +157,26 @@ class WallView:
             cast_shadow=False,
             receive_shadow=False,
         )
-        tubes.on_click(self._on_wall_click)
+        # The click target: a plane just behind the opaque membrane. viser outlines a
+        # clickable node under the pointer; on a flat plane that outline covers all of it, so
+        # a clickable map (or tube) tinted the whole feasible area. Behind the membrane, the
+        # outline is hidden by it, and the pointer still reaches the plane, because the
+        # client's ray tests only clickable nodes. The frame plus a border stays inside the
+        # drawn wall, so the outline's few pixels of growth at the edges stay hidden too.
+        border = WALL_BORDER_MM / 2
+        target_vertices, target_faces = rectangle_mesh(
+            -border, robot.frame_width_mm + border, -border, robot.frame_height_mm + border, 0.0
+        )
+        self._click_target = self._scene.add_mesh_simple(
+            "/wall/click_target",
+            to_scene(target_vertices[:, :2], fin_z - CLICK_TARGET_BEHIND_MM),
+            target_faces,
+            color=colors.MEMBRANE,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        self._click_target.on_click(self._on_wall_click)
 
     def _draw_frame(self) -> None:
         robot = self.robot
@@ -200,11 +228,14 @@ class WallView:
                 cast_shadow=False,
                 receive_shadow=False,
             )
-            self._workspace.on_click(self._on_wall_click)
         return top_n
 
     def _add_platform(
-        self, root: str, colour: colors.RGB, opacity: float | None = None
+        self,
+        root: str,
+        colour: colors.RGB,
+        opacity: float | None = None,
+        body_opacity: float | None = None,
     ) -> tuple[Any, Any]:
         frame = self._scene.add_frame(root + "/platform", show_axes=False)
         sx, sy, sz = (length_to_scene(v) for v in PLATFORM_SIZE_MM)
@@ -213,7 +244,7 @@ class WallView:
             color=colour,
             dimensions=(sx, sy, sz),
             position=(0.0, 0.0, sz / 2),
-            opacity=opacity,
+            opacity=opacity if body_opacity is None else body_opacity,
             cast_shadow=False,
         )
         self._scene.add_camera_frustum(
@@ -297,6 +328,7 @@ class WallView:
 
     def show_replayed_path(self, points_mm: Array) -> None:
         """A past run's measured path (replay), over the planned one."""
+        self.replayed_points = int(np.asarray(points_mm).reshape(-1, 2).shape[0])
         self._set_lines(self._replayed, polyline_segments(points_mm), Z_PATH_MM + 2)
 
     def show_waypoints(self, points_mm: Array, labels: Sequence[str], selected: int | None) -> None:
@@ -338,19 +370,22 @@ class WallView:
     def _show_labels(self, points: Array, labels: Sequence[str]) -> None:
         wanted = min(points.shape[0], MAX_LABELS)
         while len(self._labels) > wanted:
-            self._labels.pop().remove()
+            self._labels.pop()[0].remove()
         for i in range(wanted):
             text = f"{i + 1} {labels[i]}" if i < len(labels) else str(i + 1)
-            position = tuple(to_scene(points[i] + LABEL_OFFSET_MM, Z_MARKER_MM))
+            offset, anchor = _label_place(points, i)
+            position = tuple(to_scene(points[i] + offset, Z_MARKER_MM))
+            if i < len(self._labels) and self._labels[i][1] == anchor:
+                self._labels[i][0].text = text
+                self._labels[i][0].position = position
+                continue
+            label = self._scene.add_label(
+                f"/waypoints/label{i}", text, position=position, anchor=anchor
+            )  # a new anchor needs a new label: the anchor is fixed when it is made
             if i < len(self._labels):
-                self._labels[i].text = text
-                self._labels[i].position = position
+                self._labels[i] = (label, anchor)
             else:
-                self._labels.append(
-                    self._scene.add_label(
-                        f"/waypoints/label{i}", text, position=position, anchor="bottom-left"
-                    )
-                )
+                self._labels.append((label, anchor))
 
     # -- pointer input -----------------------------------------------------------------------
 
@@ -403,6 +438,16 @@ class WallView:
             positions[index] = to_scene(point_mm, Z_MARKER_MM)
             self._markers.batched_positions = positions
             if index < len(self._labels):
-                self._labels[index].position = tuple(
-                    to_scene(np.asarray(point_mm) + LABEL_OFFSET_MM, Z_MARKER_MM)
-                )
+                handle, anchor = self._labels[index]
+                offset = LABEL_OFFSET_MM if anchor == "bottom-left" else LABEL_BELOW_MM
+                handle.position = tuple(to_scene(np.asarray(point_mm) + offset, Z_MARKER_MM))
+
+
+def _label_place(points: Array, i: int) -> tuple[Array, LabelAnchor]:
+    """Where waypoint ``i``'s label goes: above right of its marker, or below right when an
+    earlier waypoint sits at the same place (a closed loop's end on its start)."""
+    if i > 0:
+        gaps = np.hypot(*(points[:i] - points[i]).T)
+        if gaps.size and float(gaps.min()) < SAME_PLACE_MM:
+            return LABEL_BELOW_MM, "top-left"
+    return LABEL_OFFSET_MM, "bottom-left"

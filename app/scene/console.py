@@ -6,9 +6,10 @@ saved over REST opens here and a run dispatched here shows over REST. viser list
 loopback only; the console's pages router serves its client and proxies its WebSocket. viser's
 port admits only that proxy: each start makes a secret key the proxy sends (app/scene/gate.py).
 
-Every operator action (a click, a button) is a method taking the client that acted; a
-refused action tells that client why in a notification. Drive faults and run endings are
-told to every client.
+Every operator action (a click, a button) is a method taking the client that acted; what
+it says (a refusal in words, a result) shows in the Safety panel's message line, which hides
+nothing of the wall and clears itself. Only rare events (a drive fault, an emergency stop)
+also pop up as notifications to every client.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import threading
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Concatenate, ParamSpec, Protocol, TypeVar
 
@@ -37,21 +39,27 @@ from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
 from app.scene.summary import (
     bad_segments,
+    drive_words,
     plan_summary_md,
     replay_md,
+    run_label,
     waypoint_table_md,
 )
+from app.scene.text import md_text
 from app.scene.units import ClickError
 from app.scene.view import WallView
 from app.scene.watch import RunWatch
 from cdpr_core import CdprError, Mission, Plan, PlanningError, plan_id_for, workspace_map
 
 log = logging.getLogger("cdpr.scene")
+NO_PLAN_MD = "*No plan yet: add waypoints, then press Plan preview.*"
 
 LOOPBACK = "127.0.0.1"
 WORKSPACE_RESOLUTION_MM = 20.0
 RUN_LIST_LIMIT = 30
 TOLD_KEPT = 50
+MESSAGE_SHOWN_S = 15.0  # the message line clears itself after this
+DEFAULT_NAME = "draft"  # the draft's name until the operator gives one
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -127,6 +135,13 @@ class Scene:
         self._lists_shown: tuple[list[str], list[str]] = ([], [])
         self._watch: RunWatch | None = None
         self._told_all: deque[dict[str, str]] = deque(maxlen=TOLD_KEPT)
+        self._told: deque[dict[str, str]] = deque(maxlen=TOLD_KEPT)
+        self._message: dict[str, str] | None = None
+        self._message_timer: threading.Timer | None = None
+        self._run_labels: dict[str, str] = {}  # label in the past-runs list -> run id
+        self._replay: tuple[str, str, str | None, int] | None = None  # label, state, reason, n
+        self._dispatch_shown: tuple[str | None] | None = None
+        self._match_cache: tuple[tuple[int, str], DraftState, bool] | None = None
         self._key: str | None = None
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -156,16 +171,20 @@ class Scene:
             self.services,
             self._view,
             self._panel,
-            tell_all=lambda title, body, color: self.tell_all(title, body, color),
+            tell_all=lambda *args, **kwargs: self.tell_all(*args, **kwargs),
             draft_name=lambda: self.draft.state.name,
             refresh_lists=self._refresh_lists,
         )
+        self._update_dispatch()
         self._refresh_lists()
         self._player.start()
         self._feed.start()
         log.info("scene: viser on %s:%d (loopback only)", LOOPBACK, server.get_port())
 
     def stop(self) -> None:
+        with self._lock:
+            if self._message_timer is not None:
+                self._message_timer.cancel()
         self._feed.stop()
         self._player.stop()
         if self._server is not None:
@@ -255,24 +274,56 @@ class Scene:
             "live": self._feed.last.__dict__,
             "home_camera": None if self._view is None else self._view.home_camera(),
             "clients": [_camera_of(c) for c in clients],
-            "told_everyone": list(self._told_all),  # the last notifications sent to all
+            "told_everyone": list(self._told_all),  # the last messages told to all
+            "told": list(self._told),  # the last messages of the message line
+            "message": self._message,  # what the message line says now (None: nothing)
+            "replay": None if self._replay is None else self._replay[0],
+            "dispatch_blocked": None if self._dispatch_shown is None else self._dispatch_shown[0],
+            "measured_points": 0 if self._watch is None else self._watch.trail_points,
+            "replayed_points": 0 if self._view is None else self._view.replayed_points,
         }
 
     # -- telling operators -------------------------------------------------------------------
 
     def tell(self, client: Notifiable | None, title: str, body: str, color: str = "blue") -> None:
+        """Say something in the message line (every operator shares the panel)."""
         log.info("scene: %s: %s", title, body)
-        if client is not None:
-            client.add_notification(title, body, color=color, auto_close_seconds=8.0)
+        self._show_message(title, body, color)
 
-    def tell_all(self, title: str, body: str, color: str = "blue") -> None:
+    def tell_all(self, title: str, body: str, color: str = "blue", notify: bool = False) -> None:
+        """Say something to everyone; ``notify`` also pops it up (rare events only: notices
+        stack over the scene's top left, where the wall is)."""
         log.info("scene (all): %s: %s", title, body)
         with self._lock:
             self._told_all.append({"title": title, "body": body, "color": color})
-        if self._server is None:
+        self._show_message(title, body, color)
+        if self._server is None or not notify:
             return
         for client in list(self._server.get_clients().values()):
-            client.add_notification(title, body, color=color, auto_close_seconds=12.0)
+            client.add_notification(title, body, color=color, auto_close_seconds=10.0)
+
+    def _show_message(self, title: str, body: str, color: str) -> None:
+        message = {"title": title, "body": body, "color": color}
+        with self._lock:
+            self._told.append(message)
+            self._message = message
+            if self._message_timer is not None:
+                self._message_timer.cancel()
+            timer = threading.Timer(MESSAGE_SHOWN_S, self._clear_message, args=(message,))
+            timer.daemon = True
+            self._message_timer = timer
+        timer.start()
+        if self._panel is not None:
+            mark = {"red": "⛔", "yellow": "⚠", "green": "✔"}.get(color, "ℹ")
+            self._panel.show_message(f"{mark} **{md_text(title)}**: {md_text(body)}")
+
+    def _clear_message(self, message: dict[str, str]) -> None:
+        with self._lock:
+            if self._message is not message:
+                return  # a newer message replaced it
+            self._message = None
+        if self._panel is not None:
+            self._panel.show_message("")
 
     # -- the draft ---------------------------------------------------------------------------
 
@@ -293,6 +344,7 @@ class Scene:
                         self._preview.plan
                     )
                     self._panel.show_summary(plan_summary_md(self._preview.plan, stale=stale))
+        self._update_dispatch()
 
     def _draft_mission(self) -> Mission | None:
         try:
@@ -301,8 +353,15 @@ class Scene:
             return None
 
     def _matches_draft(self, plan: Plan) -> bool:
+        state = self.draft.state
+        key = (id(state), plan.plan_id)
+        cached = self._match_cache
+        if cached is not None and cached[0] == key and cached[1] is state:
+            return cached[2]  # asked at 25 Hz by the Dispatch button; the draft rarely changes
         mission = self._draft_mission()
-        return mission is not None and plan_id_for(mission, self.robot) == plan.plan_id
+        matches = mission is not None and plan_id_for(mission, self.robot) == plan.plan_id
+        self._match_cache = (key, state, matches)
+        return matches
 
     def _show_path(self) -> None:
         """Straight segments through the draft's waypoints; red where the current plan fails."""
@@ -389,8 +448,32 @@ class Scene:
 
     @_action("Clear")
     def clear_waypoints(self, client: Any) -> None:
+        """An empty draft, and nothing left of earlier work: no plan, replay or past path."""
         self.draft.clear()
+        self._forget_shown()
         self._select(None)
+
+    def _forget_shown(self) -> None:
+        """Drop the preview, the animation, the replay and an ended run's measured path, so
+        that what is drawn and said is only the new draft's (and an active run's)."""
+        with self._lock:
+            self._preview = None
+            self._track = None
+            self._replay = None
+        self._player.load(0.0)
+        view, panel = self.view, self.panel
+        view.show_ghost(None)
+        view.show_replayed_path(np.zeros((0, 2)))
+        if self._watch is not None:
+            self._watch.forget_ended_trail()
+        panel.show_summary(NO_PLAN_MD)
+        panel.show_plots(
+            (length_plot(None), speed_plot(None, self.robot), tension_plot(None, self.robot))
+        )
+        panel.show_duration(0.0)
+        panel.show_replay_info("")
+        self._show_path()
+        self._update_dispatch()
 
     @_action("Profile not changed")
     def set_profile(self, client: Any, **changes: Any) -> None:
@@ -410,7 +493,10 @@ class Scene:
 
     @_action("Plan")
     def plan(self, client: Any) -> None:
-        """Plan the draft through the plan service (cached by plan_id for dispatch)."""
+        """Plan the draft through the plan service (cached by plan_id for dispatch). An
+        unnamed draft is named by the time first, so that its runs can be told apart."""
+        if self.draft.state.name == DEFAULT_NAME and self.draft.state.waypoints:
+            self.draft.set_name(f"draft-{datetime.now(UTC):%Y%m%d-%H%M}")
         plan = self._plan_mission(self.draft.state.to_mission())
         self._show_preview(Preview(plan, "draft"))
         if plan.feasible:
@@ -434,6 +520,8 @@ class Scene:
 
     def _show_preview(self, preview: Preview, track: Track | None = None) -> None:
         plan = preview.plan
+        if not preview.source.startswith("run "):
+            self._forget_shown()  # an earlier replay or ended run is not this plan's
         with self._lock:
             self._preview = preview
             self._track = track or PlanTrack(plan)
@@ -445,6 +533,7 @@ class Scene:
         self._show_path()
         panel.show_duration(self._track.duration_s)
         self._player.load(self._track.duration_s)
+        self._update_dispatch()
 
     def _show_frame(self, t_s: float) -> None:
         track = self._track
@@ -453,6 +542,10 @@ class Scene:
         self._view.show_ghost(track.position_at(t_s))
         if self._panel is not None:
             self._panel.show_time(t_s)
+            replay = self._replay
+            if replay is not None and not self._player.playing:
+                ended = t_s >= self._player.duration_s  # the text says when the replay is over
+                self._panel.show_replay_info(replay_md(*replay, ended=ended))
 
     @_action("Animation")
     def play(self, client: Any) -> None:
@@ -494,6 +587,38 @@ class Scene:
             )
         return None
 
+    def _dispatch_blocked(self) -> str | None:
+        """Why Dispatch would be refused now, in words; None when it would be taken."""
+        preview = self._preview
+        if preview is None or preview.source.startswith("run "):
+            return "press Plan preview first: only a previewed draft is dispatched"
+        why = self._dispatchable(preview)
+        if why is not None:
+            return why
+        if self.services.dispatcher is None:
+            return "no dispatcher is running in this console"
+        live = self._feed.last
+        if live.run_active or live.run_stopping:
+            return "a run is still going: wait for it to end, or abort it"
+        words, step, first = drive_words(live)
+        if step == 2:
+            return None
+        if step == 1:
+            return "the drive is not homed: press Home"
+        if step == 0:
+            return f"{words}: {first}Enable, then Home"
+        return f"{words}: {first or 'wait for the drive'}"
+
+    def _update_dispatch(self) -> None:
+        if self._panel is None:
+            return
+        why = self._dispatch_blocked()
+        with self._lock:
+            if self._dispatch_shown == (why,):
+                return
+            self._dispatch_shown = (why,)
+        self._panel.show_dispatch(why)
+
     @_action("Dispatch refused")
     def dispatch(self, client: Any) -> None:
         """Send exactly the previewed plan (by its plan_id) to the dispatcher."""
@@ -513,7 +638,7 @@ class Scene:
             self._watch.watch(run.run_id)
         self.view.show_replayed_path(np.zeros((0, 2)))
         self.tell_all(
-            "Run dispatched", f"run {run.run_id[:8]} of '{run.mission_name}' ({plan.plan_id[:12]})"
+            "Run dispatched", f"run {run_label(run.run_id, run.mission_name, _created(run))}"
         )
 
     @_action("Run command refused")
@@ -530,7 +655,8 @@ class Scene:
         if command not in actions:
             raise DraftError(f"unknown run command '{command}'")
         info = actions[command](run.run_id)
-        self.tell(client, f"Run {command.lower()}", f"run {info.run_id[:8]} is {info.state}")
+        label = run_label(info.run_id, info.mission_name, _created(info))
+        self.tell(client, f"Run {command.lower()}", f"run {label} is {info.state}")
 
     @_action("Drive command refused")
     def drive_command(self, client: Any, command: str) -> None:
@@ -546,7 +672,17 @@ class Scene:
         if command not in actions:
             raise DraftError(f"unknown drive command '{command}'")
         actions[command]()
-        self.tell(client, command, f"the drive is {drive.telemetry().state}")
+        self.tell(client, command, f"{command}: done")
+
+    @_action("Acknowledge refused")
+    def acknowledge_estop(self, client: Any) -> None:
+        """Release a latched emergency stop, through the dispatcher as REST does
+        (POST /api/v1/drive/reset)."""
+        dispatcher = self._dispatcher()
+        if dispatcher.estop_latched_at is None:
+            raise DraftError("no emergency stop is latched")
+        dispatcher.fault_reset()
+        self.tell_all("Emergency stop acknowledged", "press Enable, then Home", "green")
 
     def emergency_stop(self, client: Any) -> None:
         """Stop in every state: the dispatcher's emergency stop, else the drive's quick stop."""
@@ -560,7 +696,12 @@ class Scene:
                 log.exception("scene: quick stop of the drive failed too")
                 self.tell(client, "EMERGENCY STOP FAILED", f"{exc}: cut the power", "red")
                 return
-        self.tell_all("EMERGENCY STOP", "emergency stop pressed in the scene", "red")
+        self.tell_all(
+            "EMERGENCY STOP",
+            "pressed in the scene: latched until acknowledged",
+            "red",
+            notify=True,
+        )
 
     # -- missions and replays ----------------------------------------------------------------
 
@@ -593,6 +734,7 @@ class Scene:
         if entry.mission is None:
             raise DraftError(f"mission '{name}' is not valid: {entry.error}")
         self.draft.load(DraftState.from_mission(entry.mission, entry.version, self.draft.state))
+        self._forget_shown()
         self._select(0)
         if replay:
             plan = self._plan_mission(entry.mission)
@@ -605,7 +747,7 @@ class Scene:
         """Animate a past run: its planned path with the measured one over it."""
         if run_id == NO_ENTRY:
             raise DraftError("pick a past run first (Refresh lists if it is new)")
-        run_id = run_id.split(" ", 1)[0]
+        run_id = self._run_labels.get(run_id, run_id)
         dispatcher = self._dispatcher()
         run = dispatcher.get_run(run_id)
         record = self.services.runs.run_record(run.run_id)
@@ -616,11 +758,18 @@ class Scene:
         track: Track = PlanTrack(plan)
         if measured.shape[0] >= 2:
             track = MeasuredTrack(measured[:, 0], measured[:, 1:])
+        self._forget_shown()
+        replay = (
+            run_label(run.run_id, run.mission_name, _created(run)),
+            str(run.state),
+            run.reason,
+            int(measured.shape[0]),
+        )
+        with self._lock:
+            self._replay = replay
         self._show_preview(Preview(plan, f"run {run.run_id}"), track)
         self.view.show_replayed_path(measured[:, 1:])
-        self.panel.show_replay_info(
-            replay_md(run.run_id, run.mission_name, run.state, run.reason, measured.shape[0])
-        )
+        self.panel.show_replay_info(replay_md(*replay))
         self._player.play()
 
     @_action("Lists")
@@ -630,10 +779,16 @@ class Scene:
     def _refresh_lists(self) -> None:
         missions = [e.name for e in self.services.missions.list() if e.mission is not None]
         runs: list[str] = []
+        labels: dict[str, str] = {}
         if self.services.dispatcher is not None:
             for info in self.services.dispatcher.list_runs(RUN_LIST_LIMIT, 0):
-                runs.append(f"{info.run_id} {info.mission_name} {info.state}")
+                label = (
+                    f"{run_label(info.run_id, info.mission_name, _created(info))} ({info.state})"
+                )
+                labels[label] = info.run_id
+                runs.append(label)
         with self._lock:
+            self._run_labels = labels
             if (missions, runs) == self._lists_shown:
                 return
             self._lists_shown = (missions, runs)
@@ -646,7 +801,15 @@ class Scene:
 
     def _show_live(self, live: LiveState) -> None:
         if self._watch is not None:
-            self._watch.show(live)
+            self._watch.show(self._watch.with_phase(live))
+        if self._panel is not None:
+            self._panel.show_estop(live.estop_latched_at is not None)
+        self._update_dispatch()
+
+
+def _created(info: Any) -> str | None:
+    created = getattr(info, "created_at", None)
+    return None if created is None else str(created)
 
 
 def _camera_of(client: viser.ClientHandle) -> dict[str, Any]:

@@ -66,6 +66,10 @@ class LiveState:
     mission_name: str | None = None
     plan_id: str | None = None
     t_s: float | None = None
+    run_created_at: str | None = None
+    run_stopping: bool = False  # ended, but the platform is still coming to rest
+    estop_latched_at: str | None = None  # an emergency stop not yet acknowledged
+    phase: str | None = None  # "approach" while the leg to the plan's start runs
 
     @classmethod
     def from_snapshot(cls, snap: Mapping[str, Any]) -> LiveState:
@@ -101,6 +105,9 @@ class LiveState:
             mission_name=_str_or_none(_get(snap, "run.mission_name", "mission_name")),
             plan_id=_str_or_none(_get(snap, "run.plan_id", "plan_id")),
             t_s=_finite(_get(snap, "t_s", "drive.t_s", "telemetry.t_s")),
+            run_created_at=_str_or_none(_get(snap, "run.created_at")),
+            run_stopping=bool(_get(snap, "run.stopping")),
+            estop_latched_at=_str_or_none(_get(snap, "estop_latched_at")),
         )
 
     @property

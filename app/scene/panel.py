@@ -40,6 +40,7 @@ class PanelActions(Protocol):
     def seek(self, client: viser.ClientHandle, t_s: Any) -> None: ...
     def set_speed(self, client: viser.ClientHandle, name: str) -> None: ...
     def drive_command(self, client: viser.ClientHandle, command: str) -> None: ...
+    def acknowledge_estop(self, client: viser.ClientHandle) -> None: ...
     def dispatch(self, client: viser.ClientHandle) -> None: ...
     def run_command(self, client: viser.ClientHandle, command: str) -> None: ...
     def save_mission(self, client: viser.ClientHandle, name: str) -> None: ...
@@ -73,16 +74,26 @@ class ControlPanel:
         gui.set_panel_label("Boiler-wall inspection")
         # The stop floats over the scene in its own window: it never scrolls out of view.
         safety = gui.add_panel()
+        # The buttons come first and texts after them, so no text that re-wraps moves them.
         with safety.add_tab("Safety", viser.Icon.ALERT_OCTAGON):
-            self.status = gui.add_markdown("**Drive:** not connected")
             self.estop = gui.add_button(
                 "EMERGENCY STOP",
                 color="red",
                 icon=viser.Icon.ALERT_OCTAGON,
                 hint="Stops the robot in any state",
             )
+            self.acknowledge = gui.add_button(
+                "Acknowledge emergency stop",
+                color="orange",
+                disabled=True,
+                hint="Releases a latched emergency stop (as Fault reset does); Enable after it",
+            )
+            self.status = gui.add_markdown("**No drive connected**")
+            # The operator's messages: here, not as notices over the scene's corner.
+            self.message = gui.add_markdown("")
         safety.float(x=-12, y=12, width=250)
         self.estop.on_click(_from_client(actions.emergency_stop))
+        self.acknowledge.on_click(_from_client(actions.acknowledge_estop))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Plan", viser.Icon.ROUTE):
             self._build_plan_tab()
@@ -109,6 +120,7 @@ class ControlPanel:
             self.up = gui.add_button("Move up", icon=viser.Icon.ARROW_UP)
             self.down = gui.add_button("Move down", icon=viser.Icon.ARROW_DOWN)
             self.delete = gui.add_button("Delete", icon=viser.Icon.TRASH, color="gray")
+        self.editor = (self.label, self.x_mm, self.y_mm, self.dwell_s, self.delete)
         self.selected.on_update(_from_client(self._on_select))
         self.label.on_update(
             _from_client(lambda c: actions.edit_waypoint(c, "label", self.label.value))
@@ -185,8 +197,6 @@ class ControlPanel:
 
     def _build_run_tab(self) -> None:
         gui, actions = self._gui, self._actions
-        self.live = gui.add_markdown("")
-        self.progress = gui.add_progress_bar(0.0, color="green")
         self.drive_buttons = gui.add_button_group("Drive", ("Enable", "Home", "Fault reset"))
         self.drive_buttons.on_click(
             _from_client(lambda c: actions.drive_command(c, self.drive_buttons.value))
@@ -199,11 +209,15 @@ class ControlPanel:
         self.run_buttons.on_click(
             _from_client(lambda c: actions.run_command(c, self.run_buttons.value))
         )
+        # Texts below the buttons: their changing length moves no button.
+        self.dispatch_reason = gui.add_markdown("")
+        self.progress = gui.add_progress_bar(0.0, color="green")
+        self.live = gui.add_markdown("")
         self.events = gui.add_markdown("*No run yet.*")
 
     def _build_missions_tab(self) -> None:
         gui, actions = self._gui, self._actions
-        self.name = gui.add_text("Mission name", "draft")
+        self.name = gui.add_text("Mission name", "draft", hint="Runs are recorded under this name")
         self.save = gui.add_button("Save to missions folder", icon=viser.Icon.DEVICE_FLOPPY)
         self.save.on_click(_from_client(lambda c: actions.save_mission(c, self.name.value)))
         self.saved = gui.add_dropdown("Saved missions", (NO_ENTRY,))
@@ -253,15 +267,22 @@ class ControlPanel:
         self.waypoint_table.content = table_md
         options = tuple(f"{i + 1} {w.label}" for i, w in enumerate(state.waypoints))
         self.selected.options = options or (NO_WAYPOINT,)
-        if selected is not None and 0 <= selected < len(options):
+        chosen = selected is not None and 0 <= selected < len(options)
+        if selected is not None and chosen:
             self.selected.value = options[selected]
             point = state.waypoints[selected]
             self.label.value = point.label
             self.x_mm.value = round(point.x_mm, 1)
             self.y_mm.value = round(point.y_mm, 1)
             self.dwell_s.value = point.dwell_s
-        else:
-            self.selected.value = NO_WAYPOINT if not options else options[0]
+        else:  # nothing selected: no old values, nothing to press
+            self.selected.options = (NO_WAYPOINT, *options)
+            self.selected.value = NO_WAYPOINT
+            self.label.value = ""
+        for handle in self.editor:
+            handle.disabled = not chosen
+        self.up.disabled = not chosen or selected == 0
+        self.down.disabled = not chosen or selected == len(options) - 1
         profile = state.profile
         self.kind.value = profile.kind
         self.v_max.value = profile.v_max_mm_s
@@ -296,9 +317,22 @@ class ControlPanel:
     def show_live(self, status_md: str, live_md: str, progress: float | None) -> None:
         self.status.content = status_md
         self.live.content = live_md
+        # The same value as the text's figure: the dispatcher's progress, unrounded.
         value = 0.0 if progress is None else 100.0 * progress
-        if abs(self.progress.value - value) >= 0.5 or value in (0.0, 100.0):
+        if self.progress.value != value:
             self.progress.value = value
+
+    def show_message(self, markdown: str) -> None:
+        self.message.content = markdown
+
+    def show_estop(self, latched: bool) -> None:
+        if self.acknowledge.disabled == latched:
+            self.acknowledge.disabled = not latched
+
+    def show_dispatch(self, why_not: str | None) -> None:
+        """Dispatch is pressable only when the dispatcher would take the plan; else why not."""
+        self.dispatch_button.disabled = why_not is not None
+        self.dispatch_reason.content = "" if why_not is None else f"*Dispatch: {why_not}*"
 
     def show_events(self, markdown: str) -> None:
         self.events.content = markdown

@@ -5,7 +5,9 @@ or name can become markup in the panel."""
 
 from __future__ import annotations
 
+import html
 from collections.abc import Iterable, Mapping, Sequence
+from datetime import UTC, datetime
 from typing import Any
 
 from app.scene.draft import DraftState
@@ -79,7 +81,69 @@ def bad_segments(violations: Iterable[Violation]) -> list[int]:
     return sorted({v.segment for v in violations if v.segment >= 0})
 
 
+DRIVE_OFF_STATES = frozenset(
+    {"not_ready_to_switch_on", "switch_on_disabled", "ready_to_switch_on", "switched_on"}
+)
+STEPS = ("Enable", "Home", "Dispatch")
+
+
+def drive_words(live: LiveState) -> tuple[str, int | None, str]:
+    """The drive's state in an operator's words, the index in STEPS of the next step (None
+    when the next step is not one of them), and what to do first when that is something else.
+    """
+    state = live.drive_state
+    if live.estop_latched_at is not None:
+        return "Emergency stop latched", 0, "press Acknowledge, then "
+    if state == "fault":
+        return f"Fault: {live.fault or 'the drive gives no reason'}", 0, "press Fault reset, then "
+    if state in ("fault_reaction_active", "quick_stop_active") or live.run_stopping:
+        return "Stopping", None, "wait until the platform is at rest"
+    if state in DRIVE_OFF_STATES:
+        return "Drive off", 0, ""
+    if state == "operation_enabled":
+        return ("Ready", 2, "") if live.homed else ("Ready, not homed", 1, "")
+    if state == "unknown":
+        return "No drive connected", None, ""
+    return f"Drive state {state}", None, ""
+
+
+def next_step_md(live: LiveState) -> str:
+    words, step, first = drive_words(live)
+    if step is None:
+        return f"Next: {first}" if first else ""
+    chain = " → ".join(f"**{s}**" if i == step else s for i, s in enumerate(STEPS))
+    return f"Next: {first}{chain}"
+
+
+def run_label(run_id: str, mission_name: str | None, created_at: str | None) -> str:
+    """How a run is named everywhere in the scene: UTC date and time, mission, short id."""
+    when = "time unknown"
+    if created_at:
+        try:
+            stamp = datetime.fromisoformat(created_at).astimezone(UTC)
+            when = stamp.strftime("%Y-%m-%d %H:%M UTC")
+        except ValueError:
+            when = created_at
+    return f"{when} · {mission_name or 'unnamed mission'} · #{run_id[:8]}"
+
+
+def progress_words(live: LiveState) -> str:
+    """The run's one progress figure: the dispatcher's ``progress`` (as REST says it)."""
+    if live.phase == "approach":
+        return "approach to the start"
+    return "" if live.progress is None else f"{100 * live.progress:.0f} %"
+
+
+def run_line_md(live: LiveState) -> str:
+    if not live.run_id:
+        return "Run: none"
+    label = run_label(live.run_id, live.mission_name, live.run_created_at)
+    state = "stopping" if live.run_stopping else str(live.run_state)
+    return f"Run {md_text(label)}: {md_text(state)}"
+
+
 def live_md(live: LiveState) -> str:
+    """The Run tab's text under its buttons: the run with its progress, the platform."""
     where = (
         "—"
         if live.position_mm is None
@@ -90,18 +154,10 @@ def live_md(live: LiveState) -> str:
         if live.tension_n is None
         else f"T2 {live.tension_n[0]:.1f} N, T3 {live.tension_n[1]:.1f} N"
     )
-    homed = "homed" if live.homed else "not homed"
-    lines = [
-        f"**Drive:** `{live.drive_state}` ({homed}) — platform {where} — {tension}",
-    ]
-    if live.fault:
-        lines.append(f"**Fault:** {md_text(live.fault)}")
+    lines = [run_line_md(live)]
     if live.run_id:
-        pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
-        name = f" of {md_text(live.mission_name)}" if live.mission_name else ""
-        lines.append(f"**Run** `{live.run_id}`{name}: `{live.run_state}`{pct}")
-    else:
-        lines.append("**Run:** none")
+        lines[0] += f" — progress {progress_words(live) or '—'}"
+    lines.append(f"Platform {where} — {tension}")
     return "\n\n".join(lines)
 
 
@@ -113,34 +169,41 @@ def event_words(event: Mapping[str, Any]) -> str:
     return f"`{when}` **{md_text(kind)}** {md_text(message)}"
 
 
-def status_md(draft_name: str, live: LiveState) -> str:
-    """The one line over the emergency stop: the draft, the drive, the run."""
-    run = "no run"
-    if live.run_id:
-        pct = "" if live.progress is None else f" {100 * live.progress:.0f}%"
-        run = f"run `{live.run_state}`{pct}"
-    fault = " — **FAULT**" if live.fault else ""
-    return f"Draft **{md_text(draft_name)}** · drive `{live.drive_state}` · {run}{fault}"
+def status_md(mission_name: str, live: LiveState) -> str:
+    """The Safety panel's text under its buttons: the drive in words, the next step, the run.
+    The CiA 402 state is the small print."""
+    words, _, _ = drive_words(live)
+    cia = html.escape(f"CiA 402 state: {live.drive_state}", quote=True)
+    lines = [f'<b title="{cia}">{md_text(words)}</b>']
+    step = next_step_md(live)
+    if step:
+        lines.append(step)
+    lines.append(run_line_md(live))
+    lines.append(f"Mission: {md_text(mission_name)}")
+    lines.append(f"<small>drive state (CiA 402): {md_text(live.drive_state)}</small>")
+    return "\n\n".join(lines)
 
 
 def replay_md(
-    run_id: str, mission_name: str, state: str, reason: str | None, n_samples: int
+    label: str, state: str, reason: str | None, n_samples: int, ended: bool = False
 ) -> str:
     why = f" ({md_text(reason)})" if reason else ""
+    what = "Replay ended: run" if ended else "Replaying run"
+    again = " Press Play to watch it again." if ended else ""
     return (
-        f"Replaying run `{run_id[:8]}` of {md_text(mission_name)}: {md_text(state)}{why}; "
-        f"{n_samples} measured samples (blue) over the planned path (black)."
+        f"{what} {md_text(label)}: {md_text(state)}{why}; "
+        f"{n_samples} measured samples (white) over the planned path (black).{again}"
     )
 
 
-def events_md(run_id: str | None, events: Sequence[Mapping[str, Any]]) -> str:
-    if run_id is None:
+def events_md(label: str | None, events: Sequence[Mapping[str, Any]]) -> str:
+    if label is None:
         return "*No run yet: dispatch a plan to see its events.*"
     if not events:
-        return f"**Events of run** `{run_id}`: none yet"
+        return f"**Events of run** {md_text(label)}: none yet"
     shown = list(events)[-MAX_EVENTS:]
     more = len(events) - len(shown)
-    head = f"**Events of run** `{run_id}`" + (
+    head = f"**Events of run** {md_text(label)}" + (
         f" (last {len(shown)} of {len(events)})" if more else ""
     )
     return head + "\n\n" + "\n".join(f"- {event_words(e)}" for e in shown)

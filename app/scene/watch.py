@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ import numpy as np
 from app.errors import AppError
 from app.scene.live import LiveState
 from app.scene.panel import ControlPanel
-from app.scene.summary import events_md, live_md, status_md
+from app.scene.summary import events_md, live_md, run_label, status_md
 from app.scene.view import WallView
 
 TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
@@ -27,7 +28,7 @@ EVENTS_PERIOD_S = 1.0
 LISTS_PERIOD_S = 5.0
 MAX_TRAIL_POINTS = 20_000
 
-TellAll = Callable[[str, str, str], None]
+TellAll = Callable[..., None]  # (title, body, colour, notify=False)
 
 
 class RunWatch:
@@ -51,6 +52,7 @@ class RunWatch:
         self._lock = threading.Lock()
         self._trail: list[tuple[float, float]] = []
         self._trail_run: str | None = None
+        self._active_run: str | None = None
         self._trail_drawn_at = 0.0
         self._trail_drawn: tuple[Any, ...] = ()
         self._watched_runs: set[str] = set()
@@ -61,6 +63,7 @@ class RunWatch:
         self._last_run: tuple[str | None, str | None] = (None, None)
         self._events_at = 0.0
         self._lists_at = time.monotonic()
+        self._approach: dict[str, bool] = {}  # run id -> whether it starts with an approach
 
     def read(self) -> Mapping[str, Any] | None:
         """The dispatcher's snapshot (or, without one, the drive's telemetry)."""
@@ -71,6 +74,39 @@ class RunWatch:
         drive = self.services.drive
         return None if drive is None else {"drive": drive.telemetry().to_dict()}
 
+    @property
+    def trail_points(self) -> int:
+        with self._lock:
+            return len(self._trail)
+
+    def forget_ended_trail(self) -> None:
+        """Drop the measured path of a run that has ended (an active run's stays drawn)."""
+        with self._lock:
+            if self._trail_run is not None and self._trail_run == self._active_run:
+                return
+            self._trail, self._trail_drawn = [], ()
+            self._trail_drawn_at = 0.0
+        self._view.show_measured_path(np.zeros((0, 2)))
+
+    def with_phase(self, live: LiveState) -> LiveState:
+        """``live`` with phase "approach" while the leg to the plan's start runs: the run is
+        running, its mission has not begun (progress 0) and its queued event names an
+        approach. (The dispatcher's snapshot does not carry the phase itself.)"""
+        run_id = live.run_id
+        if run_id is None or live.run_state != "running" or (live.progress or 0.0) > 0.0:
+            return live
+        approach = self._approach.get(run_id)
+        if approach is None and self.services.dispatcher is not None:
+            try:
+                events = self.services.dispatcher.events(run_id)
+            except AppError:
+                events = []
+            approach = any(
+                float((e.get("data") or {}).get("approach_mm") or 0.0) > 0.0 for e in events
+            )
+            self._approach[run_id] = approach
+        return replace(live, phase="approach") if approach else live
+
     def watch(self, run_id: str) -> None:
         """A run was dispatched here: start its measured path, tell its end however short."""
         with self._lock:
@@ -78,6 +114,8 @@ class RunWatch:
             self._watched_runs.add(run_id)
 
     def show(self, live: LiveState) -> None:
+        with self._lock:
+            self._active_run = live.run_id if live.run_active else None
         if live.position_mm is not None and live.position_mm != self._last_position:
             self._last_position = live.position_mm
             self._view.show_live(live.position_mm, live.fault)
@@ -85,7 +123,8 @@ class RunWatch:
         progress = None if live.progress is None else round(live.progress, 3)
         where = None if live.position_mm is None else tuple(round(v) for v in live.position_mm)
         shown = (live.drive_state, live.homed, live.fault, live.run_id, live.run_state,
-                 progress, where, self._draft_name())  # fmt: skip
+                 progress, where, self._draft_name(), live.phase, live.estop_latched_at,
+                 live.run_stopping)  # fmt: skip
         if shown != self._shown:
             self._shown = shown
             self._panel.show_live(status_md(self._draft_name(), live), live_md(live), live.progress)
@@ -112,7 +151,7 @@ class RunWatch:
     def _tell_changes(self, live: LiveState) -> None:
         if live.fault != self._last_fault:
             if live.fault:
-                self._tell_all("Drive fault", live.fault, "red")
+                self._tell_all("Drive fault", live.fault, "red", notify=True)
             self._last_fault = live.fault
         with self._lock:
             if live.run_id is not None and live.run_id != self._told_run:
@@ -148,16 +187,20 @@ class RunWatch:
             return False
         colour = "green" if str(info.state) == "completed" else "red"
         reason = f": {info.reason}" if info.reason else ""
-        self._tell_all(
-            f"Run {info.state}", f"run {run_id[:8]} of '{info.mission_name}'{reason}", colour
-        )
+        label = run_label(run_id, info.mission_name, getattr(info, "created_at", None))
+        self._tell_all(f"Run {info.state}", f"run {label}{reason}", colour)
         return True
 
     def _show_events(self, run_id: str | None) -> None:
         events: list[dict[str, Any]] = []
+        label: str | None = None
         if run_id is not None and self.services.dispatcher is not None:
             try:
                 events = self.services.dispatcher.events(run_id)
+                info = self.services.dispatcher.get_run(run_id)
+                label = run_label(run_id, info.mission_name, getattr(info, "created_at", None))
             except AppError:
                 events = []
-        self._panel.show_events(events_md(run_id, events))
+        if run_id is not None and label is None:
+            label = run_label(run_id, None, None)
+        self._panel.show_events(events_md(label, events))

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from app.errors import ConflictError
+from app.errors import ConflictError, NotFoundError
 from app.main import build_services
 from app.services import Services
 from app.settings import Settings
@@ -29,12 +29,24 @@ class Note:
 
 @dataclass
 class FakeClient:
-    """What the scene needs of a viser ClientHandle: notifications (and a camera)."""
+    """What the scene needs of a viser ClientHandle: notifications (and a camera).
 
-    notes: list[Note] = field(default_factory=list)
+    ``notes`` are what the scene told in its message line since the client was made (the
+    panel is shared, so every operator reads them); ``popups`` its notifications."""
+
+    scene: Any = None
+    popups: list[Note] = field(default_factory=list)
+    seen: int = 0
 
     def add_notification(self, title: str, body: str, **kwargs: Any) -> None:
-        self.notes.append(Note(title, body, kwargs.get("color")))
+        self.popups.append(Note(title, body, kwargs.get("color")))
+
+    @property
+    def notes(self) -> list[Note]:
+        if self.scene is None:
+            return []
+        told = self.scene.state()["told"][self.seen :]
+        return [Note(t["title"], t["body"], t["color"]) for t in told]
 
     @property
     def last(self) -> Note:
@@ -103,7 +115,8 @@ class FakeDispatcher:
         return self.run if self.run is not None and self.run.active else None
 
     def get_run(self, run_id: str) -> FakeRun:
-        assert self.run is not None and self.run.run_id == run_id
+        if self.run is None or self.run.run_id != run_id:
+            raise NotFoundError(f"no run {run_id}")
         return self.run
 
     def _command(self, name: str, run_id: str) -> FakeRun:
@@ -187,5 +200,9 @@ def scene(services: Services) -> Iterator[Any]:
 
 
 @pytest.fixture
-def client() -> FakeClient:
-    return FakeClient()
+def client(request: pytest.FixtureRequest) -> FakeClient:
+    """A client; with the ``scene`` fixture, one that reads the scene's message line."""
+    if "scene" not in request.fixturenames:
+        return FakeClient()
+    scene = request.getfixturevalue("scene")
+    return FakeClient(scene=scene, seen=len(scene.state()["told"]))

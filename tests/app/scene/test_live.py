@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from app.scene.live import LiveFeed, LiveState
-from app.scene.summary import events_md, live_md
+from app.scene.summary import events_md, live_md, status_md
 
 SNAPSHOT: dict[str, Any] = {
     "at": "2026-01-01T00:00:00.000+00:00",
@@ -41,7 +41,9 @@ def test_a_dispatcher_snapshot_becomes_a_live_state() -> None:
     assert live.mission_name == "wall7"
     assert live.run_active
     words = live_md(live)
-    assert "operation_enabled" in words and "25%" in words and "(1000.0, 800.0) mm" in words
+    assert "25 %" in words and "(1000.0, 800.0) mm" in words
+    status = status_md("wall7", live)
+    assert "Ready" in status and "operation_enabled" in status  # the CiA name: small print
 
 
 def test_without_the_sensors_the_encoders_place_the_platform() -> None:
@@ -54,7 +56,8 @@ def test_a_fault_is_told_in_words() -> None:
     fault = {"code": "following_error", "message": "L3 lags its setpoint by 12.0 mm"}
     live = LiveState.from_snapshot({"drive": {"state": "fault", "fault": fault}})
     assert live.fault == "L3 lags its setpoint by 12.0 mm"
-    assert "L3 lags" in live_md(live)
+    status = status_md("m", live)
+    assert "Fault" in status and "L3 lags" in status
     assert not live.run_active
 
 

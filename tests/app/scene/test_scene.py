@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from app.scene.summary import run_label
 from app.scene.units import MM_PER_UNIT
 from tests.app.scene.conftest import FakeClient
 
@@ -181,7 +182,8 @@ def test_the_live_state_moves_the_platform_and_lists_the_run(scene: Any, service
     state = scene._feed.poll_once()
     assert state is not None and state.position_mm == (800.0, 900.0)
     assert scene.view._live_platform.position == pytest.approx((0.8, 0.9, 0.006))
-    assert "50%" in scene.panel.status.content
+    assert "50 %" in scene.panel.live.content
+    assert "%" not in scene.panel.status.content  # the progress is shown once
     assert "r1" in scene.panel.events.content
 
 
@@ -200,7 +202,9 @@ def test_a_run_too_short_to_be_seen_running_is_still_told_to_everyone(
     services.dispatcher.run = type(run)(**{**run.__dict__, "state": "completed"})
     services.dispatcher.snapshot_value = {"drive": {"state": "operation_enabled"}}  # no run
     scene._feed.poll_once()
-    assert ("Run completed", f"run {run.run_id[:8]} of 'draft'") in told
+    label = run_label(run.run_id, run.mission_name, None)
+    assert run.mission_name.startswith("draft-")  # an unnamed draft is named by its time
+    assert ("Run completed", f"run {label}") in told
     told.clear()
     scene._feed.poll_once()
     assert told == []  # told once

@@ -23,6 +23,7 @@ from app.scene.summary import (
     live_md,
     plan_summary_md,
     replay_md,
+    run_label,
     status_md,
     waypoint_table_md,
 )
@@ -105,14 +106,18 @@ PLACES: dict[str, Callable[[str], str]] = {
     ),  # fmt: skip
     "violation message": lambda t: plan_summary_md(_violation(t)),
     "plan warning": lambda t: plan_summary_md(dataclasses.replace(PLAN, warnings=[t])),
-    "drive fault": lambda t: live_md(dataclasses.replace(LIVE, fault=t)),
+    "drive fault": lambda t: status_md(
+        "d", dataclasses.replace(LIVE, drive_state="fault", fault=t)
+    ),
     "mission name of a run": lambda t: live_md(dataclasses.replace(LIVE, mission_name=t)),
     "event message": lambda t: events_md(
         "abcdef12", [{"t_s": 1.0, "kind": "state", "message": t}]
     ),  # fmt: skip
     "event kind": lambda t: events_md("abcdef12", [{"t_s": 1.0, "kind": t, "message": "m"}]),
-    "run reason": lambda t: replay_md("abcdef12", "wall7", "aborted", t, 20),
-    "mission name of a replay": lambda t: replay_md("abcdef12", t, "aborted", "why", 20),
+    "run reason": lambda t: replay_md(run_label("abcdef12", "wall7", None), "aborted", t, 20),
+    "mission name of a replay": lambda t: replay_md(
+        run_label("abcdef12", t, None), "aborted", "why", 20
+    ),  # fmt: skip
 }
 
 

@@ -102,6 +102,7 @@ class FakeDispatcher:
         self.commands: list[tuple[str, str]] = []
         self.run: FakeRun | None = None
         self.snapshot_value: dict[str, Any] = {"drive": {"state": "switch_on_disabled"}}
+        self.estop_latched_at: str | None = None
         self.lock = threading.Lock()
 
     def dispatch(self, plan: Any, move_to_start: bool = True) -> FakeRun:
@@ -145,6 +146,7 @@ class FakeDispatcher:
 
     def fault_reset(self) -> None:
         self.commands.append(("fault_reset", ""))
+        self.estop_latched_at = None
 
     def list_runs(self, limit: int = 50, offset: int = 0) -> list[FakeRun]:
         return [] if self.run is None else [self.run]

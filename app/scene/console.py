@@ -40,12 +40,12 @@ from app.scene.plots import length_plot, speed_plot, tension_plot
 from app.scene.summary import (
     bad_segments,
     drive_words,
+    message_html,
     plan_summary_md,
     replay_md,
     run_label,
     waypoint_table_md,
 )
-from app.scene.text import md_text
 from app.scene.units import ClickError
 from app.scene.view import WallView
 from app.scene.watch import RunWatch
@@ -163,6 +163,9 @@ class Scene:
         self._panel = ControlPanel(server, self.robot, self)
         self._panel.show_legend(margin_legend_html(top_n, 100 * workspace.feasible_fraction))
         self._view.on_wall_click(self.click_wall)
+        self._view.on_click_refused(
+            lambda c, words: self.tell(c, "Click not used", words, "yellow")
+        )
         self._view.on_marker_click(self.select_waypoint)
         self._view.on_marker_drag(self.drag_waypoint)
         self.draft.on_change(self._draft_changed)
@@ -314,8 +317,7 @@ class Scene:
             self._message_timer = timer
         timer.start()
         if self._panel is not None:
-            mark = {"red": "⛔", "yellow": "⚠", "green": "✔"}.get(color, "ℹ")
-            self._panel.show_message(f"{mark} **{md_text(title)}**: {md_text(body)}")
+            self._panel.show_message(message_html(title, body, color))
 
     def _clear_message(self, message: dict[str, str]) -> None:
         with self._lock:
@@ -323,7 +325,7 @@ class Scene:
                 return  # a newer message replaced it
             self._message = None
         if self._panel is not None:
-            self._panel.show_message("")
+            self._panel.show_message(message_html("", "", ""))
 
     # -- the draft ---------------------------------------------------------------------------
 

@@ -13,8 +13,10 @@ from typing import Any, Protocol
 import viser
 
 from app.scene.draft import PROFILE_KINDS, DraftState
+from app.scene.live import LiveState
 from app.scene.playback import SPEEDS
 from app.scene.plots import SCALES, PlotSpec, length_plot, speed_plot, tension_plot
+from app.scene.summary import message_html, status_html
 from cdpr_core import RobotConfig
 
 NO_WAYPOINT = "—"
@@ -82,18 +84,21 @@ class ControlPanel:
                 icon=viser.Icon.ALERT_OCTAGON,
                 hint="Stops the robot in any state",
             )
+            self.status = gui.add_html(status_html(LiveState()))
+            # Shown only while a stop is latched; under the stop and the status, it moves
+            # neither of them.
             self.acknowledge = gui.add_button(
                 "Acknowledge emergency stop",
                 color="orange",
-                disabled=True,
+                visible=False,
                 hint="Releases a latched emergency stop (as Fault reset does); Enable after it",
             )
-            self.status = gui.add_markdown("**No drive connected**")
-            # The operator's messages: here, not as notices over the scene's corner.
-            self.message = gui.add_markdown("")
         safety.float(x=-12, y=12, width=250)
         self.estop.on_click(_from_client(actions.emergency_stop))
         self.acknowledge.on_click(_from_client(actions.acknowledge_estop))
+        # The operator's messages, in a line of fixed height over the tabs: not as notices,
+        # which viser stacks over the scene's top left, over the wall.
+        self.message = gui.add_html(message_html("", "", ""))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Plan", viser.Icon.ROUTE):
             self._build_plan_tab()
@@ -314,20 +319,20 @@ class ControlPanel:
     def show_time(self, t_s: float) -> None:
         self.time.value = round(t_s, 2)
 
-    def show_live(self, status_md: str, live_md: str, progress: float | None) -> None:
-        self.status.content = status_md
+    def show_live(self, status_html: str, live_md: str, progress: float | None) -> None:
+        self.status.content = status_html
         self.live.content = live_md
         # The same value as the text's figure: the dispatcher's progress, unrounded.
         value = 0.0 if progress is None else 100.0 * progress
         if self.progress.value != value:
             self.progress.value = value
 
-    def show_message(self, markdown: str) -> None:
-        self.message.content = markdown
+    def show_message(self, html: str) -> None:
+        self.message.content = html
 
     def show_estop(self, latched: bool) -> None:
-        if self.acknowledge.disabled == latched:
-            self.acknowledge.disabled = not latched
+        if self.acknowledge.visible != latched:
+            self.acknowledge.visible = latched
 
     def show_dispatch(self, why_not: str | None) -> None:
         """Dispatch is pressable only when the dispatcher would take the plan; else why not."""

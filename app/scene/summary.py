@@ -142,8 +142,9 @@ def run_line_md(live: LiveState) -> str:
     return f"Run {md_text(label)}: {md_text(state)}"
 
 
-def live_md(live: LiveState) -> str:
-    """The Run tab's text under its buttons: the run with its progress, the platform."""
+def live_md(live: LiveState, mission_name: str = "") -> str:
+    """The Run tab's text under its buttons: the draft's mission, the run with its progress,
+    the drive's fault, the platform, and the drive's CiA 402 state in small print."""
     where = (
         "—"
         if live.position_mm is None
@@ -154,11 +155,16 @@ def live_md(live: LiveState) -> str:
         if live.tension_n is None
         else f"T2 {live.tension_n[0]:.1f} N, T3 {live.tension_n[1]:.1f} N"
     )
-    lines = [run_line_md(live)]
+    lines = [f"Mission of the draft: {md_text(mission_name)}" if mission_name else ""]
+    run = run_line_md(live)
     if live.run_id:
-        lines[0] += f" — progress {progress_words(live) or '—'}"
+        run += f" — progress {progress_words(live) or '—'}"
+    lines.append(run)
+    if live.fault:
+        lines.append(f"**Fault:** {md_text(live.fault)}")
     lines.append(f"Platform {where} — {tension}")
-    return "\n\n".join(lines)
+    lines.append(f"<small>drive state (CiA 402): {md_text(live.drive_state)}</small>")
+    return "\n\n".join(line for line in lines if line)
 
 
 def event_words(event: Mapping[str, Any]) -> str:
@@ -169,19 +175,38 @@ def event_words(event: Mapping[str, Any]) -> str:
     return f"`{when}` **{md_text(kind)}** {md_text(message)}"
 
 
-def status_md(mission_name: str, live: LiveState) -> str:
-    """The Safety panel's text under its buttons: the drive in words, the next step, the run.
-    The CiA 402 state is the small print."""
+STATUS_STYLE = "height:2.9em;line-height:1.45em;overflow:hidden;font-size:13px"
+
+
+def status_html(live: LiveState) -> str:
+    """The Safety window's two lines under its buttons: the drive in words (the CiA 402 name
+    as tooltip) and the next step. HTML of a fixed height: the window, which floats over the
+    wall, never grows, and nothing under it moves."""
     words, _, _ = drive_words(live)
-    cia = html.escape(f"CiA 402 state: {live.drive_state}", quote=True)
-    lines = [f'<b title="{cia}">{md_text(words)}</b>']
-    step = next_step_md(live)
-    if step:
-        lines.append(step)
-    lines.append(run_line_md(live))
-    lines.append(f"Mission: {md_text(mission_name)}")
-    lines.append(f"<small>drive state (CiA 402): {md_text(live.drive_state)}</small>")
-    return "\n\n".join(lines)
+    cia = html.escape(f"{words} (CiA 402 state: {live.drive_state})", quote=True)
+    step = next_step_md(live).replace("**", "\0")  # bold as <b>, the rest escaped
+    parts = html.escape(step).split("\0")
+    step_html = "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
+    return (
+        f'<div style="{STATUS_STYLE}" title="{cia}"><b>{html.escape(words)}</b><br>'
+        f"{step_html}</div>"
+    )
+
+
+MESSAGE_STYLE = "height:2.9em;line-height:1.45em;overflow:hidden;font-size:13px;padding:0 8px"
+MESSAGE_MARKS = {"red": "⛔", "yellow": "⚠", "green": "✔"}
+
+
+def message_html(title: str, body: str, color: str) -> str:
+    """The message line: a fixed height, so that a message moves no button under it."""
+    if not title and not body:
+        return f'<div style="{MESSAGE_STYLE}"></div>'
+    mark = MESSAGE_MARKS.get(color, "ℹ")
+    full = html.escape(f"{title}: {body}", quote=True)
+    return (
+        f'<div style="{MESSAGE_STYLE}" title="{full}">{mark} <b>{html.escape(title)}</b>: '
+        f"{html.escape(body)}</div>"
+    )
 
 
 def replay_md(

@@ -76,6 +76,7 @@ class WallView:
         self._lock = threading.RLock()
         self._wall_click: WallClick | None = None
         self._marker_click: MarkerClick | None = None
+        self._click_refused: Callable[[viser.ClientHandle, str], None] | None = None
         self._marker_drag: MarkerDrag | None = None
         self._markers: Any = None
         self._marker_count = -1
@@ -392,6 +393,10 @@ class WallView:
     def on_wall_click(self, callback: WallClick) -> None:
         self._wall_click = callback
 
+    def on_click_refused(self, callback: Callable[[viser.ClientHandle, str], None]) -> None:
+        """Called with the words when a click names no point on the wall."""
+        self._click_refused = callback
+
     def on_marker_click(self, callback: MarkerClick) -> None:
         self._marker_click = callback
 
@@ -404,9 +409,8 @@ class WallView:
         try:
             x_mm, y_mm = wall_point_mm(event.ray_origin, event.ray_direction)
         except ClickError as exc:
-            event.client.add_notification(
-                "Click not used", str(exc), color="yellow", auto_close_seconds=6.0
-            )
+            if self._click_refused is not None:
+                self._click_refused(event.client, str(exc))
             return
         self._wall_click(event.client, x_mm, y_mm)
 

@@ -19,7 +19,7 @@ import numpy as np
 from app.errors import AppError
 from app.scene.live import LiveState
 from app.scene.panel import ControlPanel
-from app.scene.summary import events_md, live_md, run_label, status_md
+from app.scene.summary import events_md, live_md, run_label, status_html
 from app.scene.view import WallView
 
 TRAIL_PERIOD_S = 0.2  # the measured path is redrawn at 5 Hz; the platform moves at 25 Hz
@@ -127,7 +127,9 @@ class RunWatch:
                  live.run_stopping)  # fmt: skip
         if shown != self._shown:
             self._shown = shown
-            self._panel.show_live(status_md(self._draft_name(), live), live_md(live), live.progress)
+            self._panel.show_live(
+                status_html(live), live_md(live, self._draft_name()), live.progress
+            )
         self._tell_changes(live)
 
     def _update_trail(self, live: LiveState) -> None:

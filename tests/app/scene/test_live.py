@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from app.scene.live import LiveFeed, LiveState
-from app.scene.summary import events_md, live_md, status_md
+from app.scene.summary import events_md, live_md, status_html
 
 SNAPSHOT: dict[str, Any] = {
     "at": "2026-01-01T00:00:00.000+00:00",
@@ -42,8 +42,9 @@ def test_a_dispatcher_snapshot_becomes_a_live_state() -> None:
     assert live.run_active
     words = live_md(live)
     assert "25 %" in words and "(1000.0, 800.0) mm" in words
-    status = status_md("wall7", live)
-    assert "Ready" in status and "operation_enabled" in status  # the CiA name: small print
+    status = status_html(live)
+    assert ">Ready</b>" in status and "operation_enabled" in status  # the CiA name: tooltip
+    assert "operation" in words  # ... and small print in the Run tab
 
 
 def test_without_the_sensors_the_encoders_place_the_platform() -> None:
@@ -56,8 +57,8 @@ def test_a_fault_is_told_in_words() -> None:
     fault = {"code": "following_error", "message": "L3 lags its setpoint by 12.0 mm"}
     live = LiveState.from_snapshot({"drive": {"state": "fault", "fault": fault}})
     assert live.fault == "L3 lags its setpoint by 12.0 mm"
-    status = status_md("m", live)
-    assert "Fault" in status and "L3 lags" in status
+    assert "<b>Fault: L3 lags its setpoint by 12.0 mm</b>" in status_html(live)
+    assert "L3 lags" in live_md(live)
     assert not live.run_active
 
 

@@ -21,10 +21,11 @@ from app.scene.live import LiveState
 from app.scene.summary import (
     events_md,
     live_md,
+    message_html,
     plan_summary_md,
     replay_md,
     run_label,
-    status_md,
+    status_html,
     waypoint_table_md,
 )
 from app.scene.text import md_text
@@ -100,15 +101,13 @@ def _violation(message: str) -> Plan:
 PLACES: dict[str, Callable[[str], str]] = {
     "draft name in the table": lambda t: waypoint_table_md(_draft(name=t), None),
     "waypoint label": lambda t: waypoint_table_md(_draft(label=t), 0),
-    "draft name over the stop": lambda t: status_md(t, LIVE),
+    "draft name in the Run tab": lambda t: live_md(LIVE, t),
     "mission name of a plan": lambda t: plan_summary_md(
         dataclasses.replace(PLAN, mission=PLAN.mission.model_copy(update={"name": t}))
     ),  # fmt: skip
     "violation message": lambda t: plan_summary_md(_violation(t)),
     "plan warning": lambda t: plan_summary_md(dataclasses.replace(PLAN, warnings=[t])),
-    "drive fault": lambda t: status_md(
-        "d", dataclasses.replace(LIVE, drive_state="fault", fault=t)
-    ),
+    "drive fault": lambda t: live_md(dataclasses.replace(LIVE, drive_state="fault", fault=t)),
     "mission name of a run": lambda t: live_md(dataclasses.replace(LIVE, mission_name=t)),
     "event message": lambda t: events_md(
         "abcdef12", [{"t_s": 1.0, "kind": "state", "message": t}]
@@ -137,3 +136,12 @@ def test_md_text_leaves_plain_words_readable() -> None:
     assert md_text("tube 14") == "tube 14"
     assert md_text("wall 7.2") == "wall 7\\.2"
     assert html.unescape(parse(render(md_text("a < b & c > d")))[1]).strip() == "a < b & c > d"
+
+
+@pytest.mark.parametrize("text", DANGEROUS, ids=range(len(DANGEROUS)))
+def test_html_lines_escape_user_text(text: str) -> None:
+    """The Safety window's status and the message line are HTML of a fixed height."""
+    fault = dataclasses.replace(LIVE, drive_state="fault", fault=text)
+    for shown in (status_html(fault), message_html("Drive fault", text, "red")):
+        assert "<" + text[1:] not in shown if text.startswith("<") else True
+        assert html.escape(text) in shown

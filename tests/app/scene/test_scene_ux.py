@@ -95,11 +95,11 @@ def test_the_replay_text_says_when_the_replay_has_ended(
 @pytest.mark.parametrize(
     ("drive", "extra", "words", "step"),
     [
-        ({"state": "switch_on_disabled"}, {}, "Drive off", "**Enable** → Home"),
-        ({"state": "operation_enabled"}, {}, "Ready, not homed", "Enable → **Home**"),
-        (READY, {}, "Ready", "Home → **Dispatch**"),
+        ({"state": "switch_on_disabled"}, {}, "Drive off", "<b>Enable</b> → Home"),
+        ({"state": "operation_enabled"}, {}, "Ready, not homed", "Enable → <b>Home</b>"),
+        (READY, {}, "Ready", "Home → <b>Dispatch</b>"),
         ({"state": "quick_stop_active"}, {}, "Stopping", "wait until"),
-        ({"state": "fault", "fault": "L3 jammed"}, {}, "Fault\\: L3 jammed", "Fault reset"),
+        ({"state": "fault", "fault": "L3 jammed"}, {}, "Fault: L3 jammed", "Fault reset"),
         (
             {"state": "switch_on_disabled"},
             {"estop_latched_at": "2026-12-18T10:00:00.000+00:00"},
@@ -113,10 +113,9 @@ def test_the_drive_is_shown_in_words_with_the_next_step(
 ) -> None:
     live(scene, services, drive, **extra)
     status = scene.panel.status.content
-    first = status.split("\n\n")[0].replace("\\", "")  # markdown escapes render away
-    assert f">{words.replace(chr(92), '')}</b>" in first, status
+    assert f"<b>{words}</b>" in status, status
     assert step in status
-    assert drive["state"] in status.replace("\\_", "_")  # the CiA 402 name: small print
+    assert f"CiA 402 state: {drive['state']}" in status  # the CiA 402 name: a tooltip
 
 
 def test_dispatch_is_disabled_with_the_reason_until_the_dispatcher_would_take_it(
@@ -177,12 +176,12 @@ def test_a_latched_stop_is_shown_until_acknowledged_through_the_dispatcher(
         {"state": "switch_on_disabled"},
         estop_latched_at=dispatcher.estop_latched_at,
     )
-    assert not scene.panel.acknowledge.disabled
+    assert scene.panel.acknowledge.visible
     assert "Emergency stop latched" in scene.panel.status.content
     scene.acknowledge_estop(client)
     assert ("fault_reset", "") in dispatcher.commands
     live(scene, services, {"state": "switch_on_disabled"}, estop_latched_at=None)
-    assert scene.panel.acknowledge.disabled
+    assert not scene.panel.acknowledge.visible
     assert "Drive off" in scene.panel.status.content
 
 
@@ -202,7 +201,8 @@ def test_messages_go_to_the_panel_line_and_only_rare_events_pop_up(
     scene._clear_message({"title": "older"})  # an older message's timer clears nothing
     assert scene.state()["message"] is message
     scene._clear_message(message)  # its own timer clears it
-    assert scene.state()["message"] is None and scene.panel.message.content == ""
+    assert scene.state()["message"] is None
+    assert "EMERGENCY" not in scene.panel.message.content
 
 
 def test_the_waypoint_editor_is_disabled_with_nothing_selected(

@@ -27,6 +27,15 @@ from tests.e2e.harness import (
 
 FRAMES = "() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))"
 PERCENT = re.compile(r"\d\s?%")
+LONG_DWELLS = {
+    "name": "long_dwells",
+    "waypoints": [
+        {"x_mm": 900.0, "y_mm": 700.0, "dwell_s": 30.0, "label": "a"},
+        {"x_mm": 1500.0, "y_mm": 1100.0, "dwell_s": 30.0, "label": "b"},
+        {"x_mm": 900.0, "y_mm": 1100.0, "dwell_s": 30.0, "label": "c"},
+    ],
+    "profile": {"kind": "trapezoid", "v_max_mm_s": 200.0, "a_max_mm_s2": 200.0},
+}
 
 
 @pytest.fixture(scope="module")
@@ -112,11 +121,15 @@ def test_a_run_holds_its_buttons_still_and_speaks_in_words(
     buttons = ("Pause", "Abort", "Enable", "EMERGENCY STOP", "Dispatch previewed plan")
     before = {name: client.button(name).bounding_box() for name in buttons}
 
+    # A mission with long dwells, so that the run is still going when Pause is pressed.
+    console.api("POST", "/api/v1/missions", LONG_DWELLS)
+    client.tab("Missions")
+    client.button("Refresh lists").click()
+    client.frame.get_by_label("Saved missions", exact=True).click()
+    client.frame.get_by_role("option", name=LONG_DWELLS["name"]).first.click()
+    client.button("Open").click()
+    wait_for("the mission", lambda: console.scene_state()["draft"]["name"] == LONG_DWELLS["name"])
     client.tab("Plan")
-    for x_mm, y_mm in ((900.0, 700.0), (1500.0, 1100.0), (900.0, 1100.0)):
-        n = len(console.scene_state()["draft"]["waypoints"])
-        client.click_wall(x_mm, y_mm)
-        wait_for("the waypoint", lambda n=n: len(console.scene_state()["draft"]["waypoints"]) > n)
     client.button("Plan preview").click()
     preview = wait_for("the preview", lambda: console.scene_state()["preview"])
     assert preview["feasible"]
@@ -132,7 +145,11 @@ def test_a_run_holds_its_buttons_still_and_speaks_in_words(
         runs = console.api("GET", "/api/v1/runs")["runs"]
         return runs[0] if runs and runs[0]["plan_id"] == preview["plan_id"] else None
 
-    run = wait_for("the run on its mission", lambda: (r := current()) and r["progress"] > 0.05)
+    def on_mission() -> dict[str, Any] | None:
+        run = current()
+        return run if run is not None and run["progress"] > 0.05 else None
+
+    run = wait_for("the run on its mission", on_mission)
     client.button("Pause").click()
     wait_for(
         "the pause",

@@ -21,6 +21,9 @@ from cdpr_core import RobotConfig
 
 NO_WAYPOINT = "—"
 NO_ENTRY = "(none)"
+SAFETY_WIDTH_PX = 250
+SAFETY_HEIGHT_PX = 140  # tab, stop button, two lines of status
+SAFETY_LATCHED_HEIGHT_PX = 180  # ... and the Acknowledge button under them
 
 
 class PanelActions(Protocol):
@@ -93,7 +96,9 @@ class ControlPanel:
                 visible=False,
                 hint="Releases a latched emergency stop (as Fault reset does); Enable after it",
             )
-        safety.float(x=-12, y=12, width=250)
+        self._safety = safety
+        # An explicit height: the window does not grow to fit the HTML status by itself.
+        safety.float(x=-12, y=12, width=SAFETY_WIDTH_PX, height=SAFETY_HEIGHT_PX)
         self.estop.on_click(_from_client(actions.emergency_stop))
         self.acknowledge.on_click(_from_client(actions.acknowledge_estop))
         # The operator's messages, in a line of fixed height over the tabs: not as notices,
@@ -333,6 +338,9 @@ class ControlPanel:
     def show_estop(self, latched: bool) -> None:
         if self.acknowledge.visible != latched:
             self.acknowledge.visible = latched
+            # Taller downwards only: its top, with the stop button, stays where it is.
+            height = SAFETY_LATCHED_HEIGHT_PX if latched else SAFETY_HEIGHT_PX
+            self._safety.float(x=-12, y=12, width=SAFETY_WIDTH_PX, height=height)
 
     def show_dispatch(self, why_not: str | None) -> None:
         """Dispatch is pressable only when the dispatcher would take the plan; else why not."""

@@ -193,7 +193,10 @@ def status_html(live: LiveState) -> str:
     )
 
 
-MESSAGE_STYLE = "height:2.9em;line-height:1.45em;overflow:hidden;font-size:13px;padding:0 8px"
+MESSAGE_STYLE = (
+    "height:4.35em;line-height:1.45em;overflow:hidden;font-size:13px;padding:0 8px;"
+    "margin-bottom:4px"
+)  # three lines; the whole message is in its tooltip
 MESSAGE_MARKS = {"red": "⛔", "yellow": "⚠", "green": "✔"}
 
 

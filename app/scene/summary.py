@@ -202,8 +202,8 @@ MESSAGE_MARKS = {"red": "⛔", "yellow": "⚠", "green": "✔"}
 
 def message_html(title: str, body: str, color: str) -> str:
     """The message line: a fixed height, so that a message moves no button under it."""
-    if not title and not body:
-        return f'<div style="{MESSAGE_STYLE}"></div>'
+    if not title and not body:  # said, so the empty line does not look like a fault
+        return f'<div style="{MESSAGE_STYLE};color:#999">Messages show here.</div>'
     mark = MESSAGE_MARKS.get(color, "ℹ")
     full = html.escape(f"{title}: {body}", quote=True)
     return (

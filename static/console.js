@@ -70,16 +70,17 @@ function fmt(value, digits = 1) {
 
 const pad = (n) => String(n).padStart(2, "0");
 
-// "YYYY-MM-DD HH:MM:SS" in the operator's local time, from an ISO UTC time.
+// "YYYY-MM-DD HH:MM:SS UTC" from an ISO UTC time: UTC, as the scene (server side) says it,
+// so a run reads the same on the page, in the scene and in the run record.
 function when(iso) {
   if (!iso) return "—";
   const d = new Date(iso);
   if (Number.isNaN(d.getTime())) return iso;
-  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())} ` +
-    `${pad(d.getHours())}:${pad(d.getMinutes())}:${pad(d.getSeconds())}`;
+  return `${d.getUTCFullYear()}-${pad(d.getUTCMonth() + 1)}-${pad(d.getUTCDate())} ` +
+    `${pad(d.getUTCHours())}:${pad(d.getUTCMinutes())}:${pad(d.getUTCSeconds())} UTC`;
 }
 
-// How a run is named everywhere on the page: "2026-12-18 11:50:02 · east_wall · 3dca2d29",
+// How a run is named everywhere, page and scene: "2026-12-18 11:50:02 UTC · east_wall · 3dca2d29",
 // from its dispatch time (created_at: always there, so the name never changes).
 function runLabel(run) {
   return `${when(run.created_at)} · ${run.mission_name} · ${String(run.run_id).slice(0, 8)}`;

@@ -116,15 +116,16 @@ def next_step_md(live: LiveState) -> str:
 
 
 def run_label(run_id: str, mission_name: str | None, created_at: str | None) -> str:
-    """How a run is named everywhere in the scene: UTC date and time, mission, short id."""
+    """How a run is named everywhere, in the scene as on the page (static/console.js
+    ``runLabel``): UTC date and time to the second, mission, short id."""
     when = "time unknown"
     if created_at:
         try:
             stamp = datetime.fromisoformat(created_at).astimezone(UTC)
-            when = stamp.strftime("%Y-%m-%d %H:%M UTC")
+            when = stamp.strftime("%Y-%m-%d %H:%M:%S UTC")
         except ValueError:
             when = created_at
-    return f"{when} · {mission_name or 'unnamed mission'} · #{run_id[:8]}"
+    return f"{when} · {mission_name or 'unnamed mission'} · {run_id[:8]}"
 
 
 def progress_words(live: LiveState) -> str:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from datetime import datetime
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -154,9 +154,10 @@ def test_one_progress_figure_runs_named_alike_and_a_readable_report(
     assert 0 < figure < 1
     assert progress.inner_text() == f"{int(100 * figure)} %"
 
-    # Named the same way in the list and in the report: local date, time, mission, short id.
+    # Named the same way in the list and in the report (and in the scene): UTC date, time,
+    # mission, short id.
     created = datetime.fromisoformat(run["created_at"])
-    label = f"{created.astimezone():%Y-%m-%d %H:%M:%S} · {MISSION['name']} · {run_id[:8]}"
+    label = f"{created.astimezone(UTC):%Y-%m-%d %H:%M:%S} UTC · {MISSION['name']} · {run_id[:8]}"
     assert row.locator("td.run-label").inner_text() == label
     row.click()
     page.locator("#report .report-run", has_text=label).wait_for()

@@ -237,7 +237,7 @@ def test_an_unnamed_draft_is_named_by_its_time_and_runs_read_alike(
     assert run.mission_name == name
     scene._refresh_lists()
     (option,) = scene.panel.runs.options
-    assert name in option and f"#{run.run_id[:8]}" in option
+    assert name in option and f" · {run.run_id[:8]}" in option
 
 
 def test_the_map_is_not_clickable_the_target_behind_the_membrane_is(scene: Any) -> None:

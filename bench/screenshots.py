@@ -158,7 +158,7 @@ def main() -> None:
         client.button("Refresh lists").click()
         time.sleep(1.0)
         client.frame.get_by_label("Past runs", exact=True).click()
-        client.frame.get_by_role("option").filter(has_text=f"#{run_id[:8]}").first.click()
+        client.frame.get_by_role("option").filter(has_text=f" · {run_id[:8]}").first.click()
         client.button("Replay run (measured over planned)").click()
         client.frame.get_by_text("Replaying run").first.wait_for()
         shoot.shot("10_run_replay", settle_s=4.0)

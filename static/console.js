@@ -389,7 +389,7 @@ function reportView(report) {
     error.title = `reached (mm): ${reached}`;
     const label = el("td", d.label || "", "label");
     label.title = d.label || "";
-    const captured = el("td", d.captured_at ? when(d.captured_at).slice(11) : "—", "time");
+    const captured = el("td", d.captured_at ? when(d.captured_at).slice(11, 19) : "—", "time");
     if (d.captured_at) {
       captured.title = `${when(d.captured_at)}` + (typeof d.t_s === "number" ? `, ${fmt(d.t_s, 2)} s into the run` : "");
     }

@@ -102,7 +102,9 @@ def test_hovering_over_the_wall_keeps_the_map_readable(scene_client: SceneClient
     wait_for("the hover", lambda: "pointer" in frame.evaluate(cursors))
     hovering = settled_shot(client, clip)
     changed = float(np.abs(hovering - before).mean())
-    assert changed < 2.0, f"the map changed by {changed:.1f} grey levels under the pointer"
+    # viser's hover tint changed this patch by about 40 grey levels; a software renderer
+    # on a busy machine redraws it with a few levels of noise (up to 3.5 seen).
+    assert changed < 10.0, f"the map changed by {changed:.1f} grey levels under the pointer"
 
 
 def visible_figures(client: SceneClient) -> list[str]:

@@ -24,13 +24,13 @@ from typing import TYPE_CHECKING
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from cdpr_core._models import STRICT
 from cdpr_core.errors import FieldProblem
 
 if TYPE_CHECKING:
     from cdpr_core.mission import Mission
     from cdpr_core.robot import RobotConfig
 
-_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
 # 2 atan(sensor width / (2 f)) for the 4.8 mm wide AR0134 behind an 8 mm lens, deg.
 DEFAULT_HFOV_DEG = round(math.degrees(2 * math.atan(4.8 / (2 * 8.0))), 2)
@@ -40,7 +40,7 @@ class CameraSpec(BaseModel):
     """The camera on the platform (the robot file's ``camera`` block)."""
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [
                 {

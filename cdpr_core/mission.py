@@ -16,6 +16,7 @@ from typing import Any, Literal, Self
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from cdpr_core._files import atomic_write_text, read_model
+from cdpr_core._models import STRICT, printable_text
 from cdpr_core.robot import RobotConfig
 
 SCHEMA_VERSION = 1
@@ -33,7 +34,6 @@ _NEEDED_LIMITS = {
     "time_optimal": (),
 }
 
-_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
 PAPER_EXAMPLE: dict[str, Any] = {
     "schema_version": 1,
@@ -55,7 +55,7 @@ class Waypoint(BaseModel):
     """A defect to visit: where, and how long the camera holds still there."""
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [{"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"}]
         },
@@ -88,7 +88,7 @@ class ProfileSpec(BaseModel):
     """
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [
                 {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
@@ -130,7 +130,7 @@ class ProfileSpec(BaseModel):
 class Mission(BaseModel):
     """A saved inspection mission. ``schema_version`` absent means the current one."""
 
-    model_config = ConfigDict(**_STRICT, json_schema_extra={"examples": [PAPER_EXAMPLE]})
+    model_config = ConfigDict(**STRICT, json_schema_extra={"examples": [PAPER_EXAMPLE]})
 
     schema_version: int = Field(
         SCHEMA_VERSION, description=f"File format version; this console reads {SCHEMA_VERSION}"
@@ -164,11 +164,7 @@ class Mission(BaseModel):
     @field_validator("name")
     @classmethod
     def _printable_name(cls, value: str) -> str:
-        if not value.strip():
-            raise ValueError("must not be blank")
-        if any(not ch.isprintable() for ch in value):
-            raise ValueError("must not contain control characters")
-        return value
+        return printable_text(value)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Mission:

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from cdpr_core._files import atomic_write_text, problems_from_validation, read_model
+from cdpr_core._models import STRICT, printable_text
 from cdpr_core.errors import FieldProblem, InputError, MissionFileError
 from cdpr_core.robot import RobotConfig
 
@@ -42,22 +43,12 @@ MAX_PLANT_MM = 1_000_000.0
 # Rounding of sums of pitches and of station offsets is far below this; a real misfit is mm.
 _FIT_TOLERANCE_MM = 1e-6
 
-_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-def _printable(value: str) -> str:
-    if not value.strip():
-        raise ValueError("must not be blank")
-    if any(not ch.isprintable() for ch in value):
-        raise ValueError("must not contain control characters")
-    return value
-
 
 class Wall(BaseModel):
     """One tube wall of the boiler, seen by the robot facing it."""
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [
                 {
@@ -111,7 +102,7 @@ class Wall(BaseModel):
     @field_validator("name")
     @classmethod
     def _printable_name(cls, value: str) -> str:
-        return _printable(value)
+        return printable_text(value)
 
     @field_validator("tube_od_mm")
     @classmethod
@@ -212,7 +203,7 @@ class Station(BaseModel):
     """Where the frame stands now: P1's position on one wall."""
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [
                 {"wall": "rear", "frame_origin_u_mm": 5000, "frame_origin_elevation_mm": 31500}
@@ -232,7 +223,7 @@ class Station(BaseModel):
 class Plant(BaseModel):
     """The plant file: the boiler's walls and the station the frame stands at."""
 
-    model_config = ConfigDict(**_STRICT)
+    model_config = ConfigDict(**STRICT)
 
     schema_version: int = Field(
         PLANT_SCHEMA_VERSION,
@@ -258,7 +249,7 @@ class Plant(BaseModel):
     @field_validator("plant")
     @classmethod
     def _printable_name(cls, value: str) -> str:
-        return _printable(value)
+        return printable_text(value)
 
     @field_validator("walls")
     @classmethod

@@ -10,11 +10,10 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from cdpr_core._files import atomic_write_text, read_model
+from cdpr_core._models import STRICT
 from cdpr_core.camera import CameraSpec, footprint_problem
 
 GRAVITY_MM_S2 = 9810.0
-
-_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class RobotConfig(BaseModel):
@@ -33,7 +32,7 @@ class RobotConfig(BaseModel):
     """
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={"examples": [{"frame_width_mm": 2000.0, "frame_height_mm": 1500.0}]},
     )
 

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from cdpr_core import FieldProblem, InputError, MissionFileError, Plant
 from cdpr_core._files import atomic_write_text, read_model
+from cdpr_core._models import STRICT, printable_text
 
 DEFECTS_SCHEMA_VERSION = 1
 DEFECT_KINDS = ("crack", "pitting", "erosion_flat", "scale_patch", "bulge", "weld_defect")
@@ -26,24 +27,15 @@ DEFAULT_DEFECTS_FILE = Path(__file__).resolve().parents[2] / "missions" / "wall_
 # A weld defect lies on the bead or at its toe: within this of the weld's centre line, mm.
 WELD_DEFECT_REACH_MM = 10.0
 
-_STRICT = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
 
 DefectKind = Literal["crack", "pitting", "erosion_flat", "scale_patch", "bulge", "weld_defect"]
-
-
-def _printable(value: str) -> str:
-    if not value.strip():
-        raise ValueError("must not be blank")
-    if any(not ch.isprintable() for ch in value):
-        raise ValueError("must not contain control characters")
-    return value
 
 
 class Defect(BaseModel):
     """One synthetic defect on a tube or a fin."""
 
     model_config = ConfigDict(
-        **_STRICT,
+        **STRICT,
         json_schema_extra={
             "examples": [
                 {
@@ -88,13 +80,13 @@ class Defect(BaseModel):
     @field_validator("id")
     @classmethod
     def _printable_id(cls, value: str) -> str:
-        return _printable(value)
+        return printable_text(value)
 
 
 class ButtWeld(BaseModel):
     """A circumferential butt weld across every tube of a wall, at one elevation."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     wall: str = Field(min_length=1, max_length=50, description="Wall name")
     elevation_mm: float = Field(
@@ -105,7 +97,7 @@ class ButtWeld(BaseModel):
 class WallDefects(BaseModel):
     """The ground-truth file: the seed of the wall's texture, its welds and defects."""
 
-    model_config = _STRICT
+    model_config = STRICT
 
     schema_version: int = Field(
         DEFECTS_SCHEMA_VERSION, description="File format version; this console reads 1"

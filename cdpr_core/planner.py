@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cdpr_core.checks import check_plan
+from cdpr_core.camera import exposure_problems
 from cdpr_core.errors import InputError, PlanningError, PlanTooLargeError, Violation
 from cdpr_core.jerk_limited import build_s_curve
 from cdpr_core.kinematics import cable_state
@@ -314,6 +315,11 @@ def plan_mission(
     is returned with its ``violations`` instead.
     """
     robot, warnings = _choose_robot(mission, robot)
+    # A dwell is a stop for a picture: one shorter than the exposure would take it moving.
+    # Checked on the mission's own waypoints, so the field names the user's index.
+    too_short = exposure_problems(mission, robot)
+    if too_short:
+        raise InputError(too_short)
     waypoints, merge_warnings = _merge_duplicates(list(mission.waypoints))
     warnings += merge_warnings + _unit_warnings(waypoints)
     rate = mission.control_rate_hz

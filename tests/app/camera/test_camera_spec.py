@@ -8,7 +8,15 @@ from pathlib import Path
 
 import pytest
 
-from cdpr_core import CameraSpec, Mission, MissionFileError, RobotConfig, exposure_problems
+from cdpr_core import (
+    CameraSpec,
+    InputError,
+    Mission,
+    MissionFileError,
+    RobotConfig,
+    exposure_problems,
+    plan_mission,
+)
 
 from ...conftest import MISSIONS
 
@@ -80,3 +88,19 @@ def test_a_dwell_shorter_than_the_exposure_is_named() -> None:
     assert [p.field for p in problems] == ["waypoints.0.dwell_s"]
     assert "2 ms is shorter than the camera's exposure of 5 ms" in problems[0].reason
     assert exposure_problems(mission, RobotConfig(camera=CameraSpec(exposure_ms=1.0))) == []
+
+
+def test_the_planner_refuses_a_dwell_shorter_than_the_exposure() -> None:
+    mission = Mission.model_validate(
+        {
+            "name": "m",
+            "waypoints": [
+                {"x_mm": 500, "y_mm": 800, "dwell_s": 1.0},
+                {"x_mm": 900, "y_mm": 800, "dwell_s": 0.003},
+            ],
+            "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+        }
+    )
+    with pytest.raises(InputError, match=r"waypoints\.1\.dwell_s: the dwell of 3 ms") as caught:
+        plan_mission(mission, RobotConfig())
+    assert [p.field for p in caught.value.problems] == ["waypoints.1.dwell_s"]

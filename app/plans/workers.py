@@ -14,6 +14,9 @@ mid-reply used to wait for the rest of the reply forever.
 Workers are spawned, not forked: the console runs threads (dispatcher, scene) that a
 fork would copy mid-flight. They start on the first plan, so an app that never plans
 never pays for one.
+
+``SupervisedWorker`` and ``serve_requests`` are that supervision alone, for any worker:
+the camera's render worker (app/camera/worker.py) is one too.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import shutil
 import signal
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
@@ -49,7 +53,8 @@ _STOPPED = (
 )
 
 
-def _start_worker() -> None:
+def start_worker() -> None:
+    """What every supervised worker does first (plans here, camera renders too)."""
     tune_allocator()  # the worker allocates the multi-MB arrays now
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the console, which stops us
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
@@ -67,10 +72,9 @@ def _exit_with_parent(parent_pid: int) -> None:
     os._exit(0)
 
 
-def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The worker's loop: (result path, mission, max_samples, hold_s) in, "taken" and then a
-    short reply out, until None. The console names the path, so it knows what to delete."""
-    _start_worker()
+def serve_requests(conn: Connection, answer: Callable[[Any], tuple[str, Any]]) -> None:
+    """A worker's loop: a request in, "taken" and then ``answer(request)`` out, until None
+    or the console's end-of-file. Every supervised worker speaks this to ``SupervisedWorker``."""
     while True:
         try:
             request = conn.recv()
@@ -78,18 +82,29 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
             return
         if request is None:
             return
-        path, mission, max_samples, hold_s = request
         try:
-            conn.send(("taken", None))  # from here a death is this mission's failure
+            conn.send(("taken", None))  # from here a death is this request's failure
         except (OSError, EOFError):
             return
-        reply = _answer(Path(path), mission, robot, max_samples, hold_s)
+        reply = answer(request)
         try:
             conn.send(reply)
         except (OSError, EOFError):
             return
         except Exception as exc:  # an error that does not pickle: say what it was
             conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+
+
+def _serve(conn: Connection, robot: RobotConfig) -> None:
+    """The planning worker: (result path, mission, max_samples, hold_s) in, a short reply
+    out. The console names the path, so it knows what to delete."""
+    start_worker()
+
+    def answer(request: tuple[str, Mission, int | None, float]) -> tuple[str, Any]:
+        path, mission, max_samples, hold_s = request
+        return _answer(Path(path), mission, robot, max_samples, hold_s)
+
+    serve_requests(conn, answer)
 
 
 def _answer(
@@ -113,48 +128,38 @@ def _answer(
     return kind, None
 
 
-class _Worker:
-    """One worker process and its pipe, (re)started when needed; used by one thread."""
+class SupervisedWorker:
+    """One worker process and its pipe, (re)started when needed; used by one thread at a time.
 
-    def __init__(self, owner: PlanWorkers) -> None:
-        self._owner = owner
+    ``target(conn, *args)`` runs in the spawned process and answers with ``serve_requests``.
+    ``ask`` sends a request and returns the reply; a worker that dies with the request
+    raises WorkerStoppedError(``stopped_words``), one that died before taking it is
+    replaced and asked again.
+    """
+
+    def __init__(
+        self, target: Callable[..., None], args: tuple[Any, ...], name: str, stopped_words: str
+    ) -> None:
+        self._target = target
+        self._args = args
+        self._name = name
+        self._stopped_words = stopped_words
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
-        path = self._owner.folder() / f"{self._owner.next_job()}.plan"
-        try:
-            kind, value = self._ask((str(path), mission, max_samples, self._owner.hold_result_s))
-            if kind == "error":
-                raise value
-            if kind == "unsent":
-                raise WorkerStoppedError(
-                    f"the planning worker could not hand the plan over: {value}; free space "
-                    "there or set TMPDIR to a larger folder, then try again"
-                )
-            try:
-                plan = read_plan(path)
-            except HandoverError as exc:
-                raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
-            if kind == "infeasible":
-                raise PlanningError(list(plan.violations), plan)
-            return plan
-        finally:
-            path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
-
-    def _ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
+    def ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
         for _ in range(2):
             conn, process = self._running()
             if self._send(conn, request) and self._next(conn, process) == ("taken", None):
                 reply = self._next(conn, process)
-                if reply is None:  # it died with the mission: this mission's failure
+                if reply is None:  # it died with the request: this request's failure
                     self.stop(grace_s=0)
-                    raise WorkerStoppedError(_STOPPED)
+                    raise WorkerStoppedError(self._stopped_words)
                 return reply
-            # It died before it took the mission (killed while idle, say): nothing of
-            # this mission was lost, so its successor plans it without an error.
+            # It died before it took the request (killed while idle, say): nothing of
+            # this request was lost, so its successor answers it without an error.
             self.stop(grace_s=0)
-        raise WorkerStoppedError(_STOPPED)
+        raise WorkerStoppedError(self._stopped_words)
 
     @staticmethod
     def _send(conn: Connection, request: tuple[Any, ...]) -> bool:
@@ -178,15 +183,12 @@ class _Worker:
 
     def _running(self) -> tuple[Connection, BaseProcess]:
         if self.process is not None and not self.process.is_alive():
-            self.stop(grace_s=0)  # died between plans: reaped here, not left a zombie
+            self.stop(grace_s=0)  # died between requests: reaped here, not left a zombie
         if self.process is None or self._conn is None:
             context = multiprocessing.get_context("spawn")
             ours, theirs = context.Pipe()
             process = context.Process(
-                target=_serve,
-                args=(theirs, self._owner.robot),
-                name="cdpr-plan-worker",
-                daemon=True,
+                target=self._target, args=(theirs, *self._args), name=self._name, daemon=True
             )
             process.start()
             theirs.close()  # only the worker holds that end: its death is our end-of-file
@@ -210,6 +212,35 @@ class _Worker:
             process.join(_STOP_GRACE_S)
         if conn is not None:
             conn.close()
+
+
+class _Worker(SupervisedWorker):
+    """A planning worker of a PlanWorkers pool."""
+
+    def __init__(self, owner: PlanWorkers) -> None:
+        super().__init__(_serve, (owner.robot,), "cdpr-plan-worker", _STOPPED)
+        self._owner = owner
+
+    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
+        path = self._owner.folder() / f"{self._owner.next_job()}.plan"
+        try:
+            kind, value = self.ask((str(path), mission, max_samples, self._owner.hold_result_s))
+            if kind == "error":
+                raise value
+            if kind == "unsent":
+                raise WorkerStoppedError(
+                    f"the planning worker could not hand the plan over: {value}; free space "
+                    "there or set TMPDIR to a larger folder, then try again"
+                )
+            try:
+                plan = read_plan(path)
+            except HandoverError as exc:
+                raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
+            if kind == "infeasible":
+                raise PlanningError(list(plan.violations), plan)
+            return plan
+        finally:
+            path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
 
 
 class PlanWorkers:

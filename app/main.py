@@ -16,6 +16,7 @@ from anyio import to_thread
 from fastapi import FastAPI
 
 from app.api import (
+    captures,
     docs,
     drive,
     health,
@@ -34,6 +35,7 @@ from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
+from app.runs.captures import build_captures
 from app.runs.store import Retention
 from app.services import Services
 from app.settings import EXAMPLES_DIR, Settings
@@ -65,6 +67,7 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
+    cameras = build_captures(settings, robot, runs) if settings.enable_camera else None
     return Services(
         settings=settings,
         robot=robot,
@@ -78,8 +81,9 @@ def build_services(settings: Settings) -> Services:
         ),
         runs=runs,
         drive=drive,
-        dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock),
+        dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock, cameras=cameras),
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
+        captures=cameras,
     )
 
 
@@ -88,6 +92,8 @@ def stop_services(services: Services) -> None:
     if services.scene is not None:
         services.scene.stop()
     services.dispatcher.stop()  # an active run decelerates and is marked interrupted
+    if services.captures is not None:  # after the dispatcher: it opens no more exposures
+        services.captures.close()
     services.plans.close()
     services.runs.close()
     services.idempotency.close()
@@ -132,7 +138,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     install_problem_handlers(app)
     for router in (
-        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router
+        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
+        captures.router,
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1

@@ -84,6 +84,11 @@ class Settings(BaseSettings):
         3600.0, gt=0, description="Seconds between pruning passes (one runs at start)"
     )
     enable_scene: bool = Field(True, description="Start the viser 3D scene")
+    enable_camera: bool = Field(
+        True,
+        description="Render the camera's picture at each dwell of a run, in a worker process "
+        "(PNG files under data_dir/captures)",
+    )
     # The HTTP boundary (docs/security.md): sign-in throttling, slow-request guards, TLS.
     auth_failures_allowed: int = Field(
         5,

@@ -118,7 +118,8 @@ class DriveTrace:
     drive_position_mm (k, 2) from L2, L3; reference_position_mm (k, 2) where the setpoints
     put it (NaN where they meet no pose); tension_n (k, 2); following_error_mm (k, 2).
     ``events`` are the drive's events since the previous sync (or ``take_events``), oldest
-    first.
+    first. ``true_position_mm`` (k, 2): where the platform really was, known only to a
+    simulator (the camera's renders use it); None from a real drive.
     """
 
     cycle: NDArray[np.int64]
@@ -135,6 +136,7 @@ class DriveTrace:
     following_error_mm: Array
     telemetry: DriveTelemetry
     events: list[DriveEvent]
+    true_position_mm: Array | None = None
 
     @property
     def cycles(self) -> int:

@@ -368,6 +368,7 @@ class SimulatedDrive:
                 following_error_mm=joined["following_error_mm"],
                 telemetry=self.telemetry(),
                 events=events,
+                true_position_mm=joined["true_position_mm"],
             )
 
     # --- the cycle engine ----------------------------------------------------------------
@@ -462,6 +463,10 @@ class SimulatedDrive:
             "cable_length_mm": lengths,
             "position_mm": m.position[:n],
             "drive_position_mm": m.drive_pos[:n],
+            # The simulation's ground truth: where the actual cable lengths hold the
+            # platform (no drum slip or rope stretch is modelled, so it equals what exact
+            # encoders give); the string pots' estimate is position_mm.
+            "true_position_mm": m.drive_pos[:n],
             "reference_position_mm": m.reference_pos[:n],
             "tension_n": m.tension[:n],
             "following_error_mm": m.following_error[:n],

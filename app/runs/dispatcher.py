@@ -48,6 +48,7 @@ from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
 from app.errors import ConflictError
+from app.runs.captures import CaptureJobs
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
@@ -126,6 +127,7 @@ class Dispatcher:
         stall_timeout_s: float = 1.0,
         release_wait_s: float = 1.0,
         wall_clock: Callable[[], float] = time.monotonic,
+        cameras: CaptureJobs | None = None,
     ) -> None:
         if clock not in ("realtime", "simulated"):
             raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
@@ -148,6 +150,7 @@ class Dispatcher:
         # (it is coming to rest) before they are refused; only while the loop runs.
         self.release_wait_s = release_wait_s
         self._wall_clock = wall_clock  # for the wall-clock starvation count (realtime)
+        self.cameras = cameras  # the camera's pictures at each dwell (app/runs/captures.py)
         self._starvation = WallClockStarvation()
         self.recovered: list[RunInfo] = []
         self._lock = threading.RLock()
@@ -449,6 +452,7 @@ class Dispatcher:
             self.store.run_record(run_id),
             self.store.events(run_id),
             self.store.telemetry(run_id),
+            None if self.cameras is None else self.cameras.by_waypoint(run_id),
         )
 
     def snapshot(self) -> dict[str, Any]:
@@ -733,6 +737,8 @@ class Dispatcher:
             pending = [c for c in run.captures if c not in run.captured]
             for row in mission_rows[np.isin(sample[mission_rows], pending)].tolist():
                 self._capture(run, trace, row, int(sample[row]))
+        if self.cameras is not None:  # the open exposure windows take this sync's poses
+            self.cameras.observe(run.run_id, trace)
         decimate = max(1, round(trace.telemetry.control_rate_hz / self.telemetry_rate_hz))
         keep = np.flatnonzero(trace.cycle % decimate == 0)
         numbers = np.column_stack(
@@ -790,6 +796,8 @@ class Dispatcher:
             },
             trace.t_s[row],
         )
+        if self.cameras is not None:  # the picture: rendered in a worker, never here
+            self.cameras.expose(run.run_id, defect, trace, row)
 
     def _advance(self, run: _Run, telemetry: DriveTelemetry) -> None:
         """End the run when the drive says so, complete it, or release the drive."""
@@ -886,6 +894,8 @@ class Dispatcher:
         self._set_state(run, state, reason)
 
     def _release(self) -> None:
+        if self.cameras is not None and self._active is not None:
+            self.cameras.run_ended(self._active.run_id)
         self._active = None
         self._starvation.forget()  # the idle time until the next run starves nothing
         self._changed.notify_all()

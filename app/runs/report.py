@@ -13,9 +13,12 @@ def build_report(
     record: dict[str, Any],
     events: list[dict[str, Any]],
     telemetry: list[dict[str, Any]],
+    pictures: dict[int, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Per defect (a waypoint with a dwell): target, reached position, error, capture time;
-    a defect the run never reached is listed as missed."""
+    a defect the run never reached is listed as missed. ``capture``: the camera's picture
+    there (app/runs/captures.py: url, sharp, blur_px, sharpness, image_present, ...), or
+    None when the camera took none (off, or the run never got there)."""
     captures = {e["data"]["waypoint"]: e for e in events if e["kind"] == "capture"}
     defects = []
     for defect in record["defects"]:
@@ -30,6 +33,7 @@ def build_report(
             "error_mm": None,
             "captured_at": None,
             "t_s": None,
+            "capture": (pictures or {}).get(defect["waypoint"]),
         }
         if event is not None:
             data = event["data"]

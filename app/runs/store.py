@@ -84,6 +84,16 @@ CREATE TABLE IF NOT EXISTS run_telemetry (
     following_error_l3_mm REAL
 );
 CREATE INDEX IF NOT EXISTS run_telemetry_by_run ON run_telemetry (run_id, t_s);
+CREATE TABLE IF NOT EXISTS run_captures (
+    run_id TEXT NOT NULL REFERENCES runs (run_id),
+    waypoint INTEGER NOT NULL,
+    at TEXT NOT NULL,
+    state TEXT NOT NULL,
+    image TEXT,
+    reason TEXT,
+    data TEXT NOT NULL,
+    PRIMARY KEY (run_id, waypoint)
+);
 CREATE TABLE IF NOT EXISTS telemetry_decimated (
     run_id TEXT PRIMARY KEY REFERENCES runs (run_id),
     at TEXT NOT NULL,
@@ -332,6 +342,36 @@ class RunStore:
                     (progress, *last_position_mm, run_id),
                 )
             self._db.commit()
+
+    # --- captures (the camera's pictures: app/runs/captures.py) -------------------------
+
+    def put_capture(
+        self,
+        run_id: str,
+        waypoint: int,
+        state: str,
+        data: dict[str, Any],
+        image: str | None = None,
+        reason: str | None = None,
+    ) -> None:
+        """Record (or update) the capture of a run's waypoint: pending, stored or failed."""
+        with self._lock:
+            self._db.execute(
+                "INSERT OR REPLACE INTO run_captures (run_id, waypoint, at, state, image, "
+                "reason, data) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (run_id, waypoint, utc_now(), state, image, reason, _dumps(data)),
+            )
+            self._db.commit()
+
+    def captures(self, run_id: str) -> list[dict[str, Any]]:
+        """The run's captures by waypoint: waypoint, at, state, image, reason, data."""
+        with self._reading() as db:
+            rows = db.execute(
+                "SELECT waypoint, at, state, image, reason, data FROM run_captures "
+                "WHERE run_id = ? ORDER BY waypoint",
+                (run_id,),
+            ).fetchall()
+        return [{**dict(row), "data": json.loads(row["data"])} for row in rows]
 
     def decimate_telemetry(self, ended_before: str, rate_hz: float) -> list[Decimation]:
         """Replace the full-rate telemetry of runs that ended before ``ended_before`` (ISO

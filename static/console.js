@@ -412,6 +412,7 @@ function reportView(report) {
   }
   table.append(body);
   wrap.append(table);
+  if (typeof Captures !== "undefined") wrap.append(Captures.gallery(report)); // static/captures.js
   if ((report.faults || []).length) {
     wrap.append(el("h3", "Faults"));
     const list = el("ul");

@@ -25,6 +25,7 @@ PATH_PLANNED: RGB = (20, 20, 20)
 # Measured paths are white: no colour of the map's scale, the cables or the markers.
 PATH_MEASURED: RGB = (255, 255, 255)  # live
 PATH_REPLAYED: RGB = (255, 255, 255)  # a past run's
+FOOTPRINT: RGB = (250, 204, 21)  # what each capture of the run saw (the page's tube ticks)
 SEGMENT_BAD: RGB = (230, 20, 20)
 INFEASIBLE_RGBA = (200, 40, 40, 70)  # where the platform cannot hold still
 

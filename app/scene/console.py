@@ -31,6 +31,7 @@ import viser
 
 from app.errors import AppError, ConflictError, NotFoundError
 from app.scene import gate
+from app.scene.camera_feed import CameraFeed
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
 from app.scene.live import LiveFeed, LiveState
@@ -178,6 +179,10 @@ class Scene:
             draft_name=lambda: self.draft.state.name,
             refresh_lists=self._refresh_lists,
         )
+        cameras = getattr(self.services, "captures", None)
+        if cameras is not None:  # footprints on the wall, the latest picture in the Run tab
+            feed = CameraFeed(self._view, self._panel, cameras.data_dir)
+            cameras.add_listener(feed.captured)
         self._update_dispatch()
         self._refresh_lists()
         self._player.start()

@@ -10,7 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+import numpy as np
 import viser
+from numpy.typing import NDArray
 
 from app.scene.draft import PROFILE_KINDS, DraftState
 from app.scene.live import LiveState
@@ -223,6 +225,11 @@ class ControlPanel:
         self.dispatch_reason = gui.add_markdown("")
         self.progress = gui.add_progress_bar(0.0, color="green")
         self.live = gui.add_markdown("")
+        with gui.add_folder("Camera"):  # the latest capture of a run (app/scene/camera_feed.py)
+            self.camera_caption = gui.add_markdown("*No picture yet: one is taken at each dwell.*")
+            self.camera_image = gui.add_image(
+                np.zeros((24, 32, 3), dtype=np.uint8), format="jpeg", jpeg_quality=90, visible=False
+            )
         self.events = gui.add_markdown("*No run yet.*")
 
     def _build_missions_tab(self) -> None:
@@ -331,6 +338,13 @@ class ControlPanel:
         value = 0.0 if progress is None else 100.0 * progress
         if self.progress.value != value:
             self.progress.value = value
+
+    def show_camera(self, image: NDArray[np.uint8], caption_md: str) -> None:
+        """The latest capture (a small grey image) and what it is, in words."""
+        rgb = np.repeat(image[:, :, None], 3, axis=2) if image.ndim == 2 else image
+        self.camera_image.image = rgb
+        self.camera_image.visible = True
+        self.camera_caption.content = caption_md
 
     def show_message(self, html: str) -> None:
         self.message.content = html

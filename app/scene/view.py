@@ -100,6 +100,7 @@ class WallView:
         self._bad = self._add_lines("/path/violations", colors.SEGMENT_BAD, 12.0)
         self._measured = self._add_lines("/path/measured", colors.PATH_MEASURED, 5.0)
         self._replayed = self._add_lines("/path/replayed", colors.PATH_REPLAYED, 5.0)
+        self._footprints = self._add_lines("/camera/footprints", colors.FOOTPRINT, 3.0)
         self.replayed_points = 0
         home = self.robot.home_mm
         self.show_live(home, None)
@@ -331,6 +332,16 @@ class WallView:
         """A past run's measured path (replay), over the planned one."""
         self.replayed_points = int(np.asarray(points_mm).reshape(-1, 2).shape[0])
         self._set_lines(self._replayed, polyline_segments(points_mm), Z_PATH_MM + 2)
+
+    def show_footprints(self, boxes_mm: ArrayLike) -> None:
+        """The camera's footprints (N, 4) as (x_min, y_min, x_max, y_max) mm: one rectangle
+        each, all in one batched line handle; none hides them."""
+        b = np.asarray(boxes_mm, dtype=np.float64).reshape(-1, 4)
+        x0, y0, x1, y1 = b.T
+        corners = np.stack([np.column_stack(c) for c in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))],
+                           axis=1)  # fmt: skip
+        segments = np.stack([corners, np.roll(corners, -1, axis=1)], axis=2).reshape(-1, 2, 2)
+        self._set_lines(self._footprints, segments, Z_PATH_MM + 3)
 
     def show_waypoints(self, points_mm: Array, labels: Sequence[str], selected: int | None) -> None:
         """One marker per waypoint (batched), numbered labels, the selected one highlighted."""

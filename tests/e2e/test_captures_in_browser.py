@@ -98,3 +98,27 @@ def test_the_report_shows_thumbnails_and_opens_the_picture_marked(
     finally:
         client.close()
     print(f"screenshots in {tmp_path}")
+
+
+def test_the_scene_draws_the_footprints_and_shows_the_latest_picture(
+    console: Console, playwright: Any, tmp_path: Path
+) -> None:
+    client = SceneClient(console, launch_client(playwright, tmp_path / "scene"))
+    try:
+        client.wait_ready()
+        _run_with_pictures(console)  # the scene was open while the run took its pictures
+        client.tab("Run")
+        caption = client.frame.get_by_text("tube 89 scale")  # the last waypoint's picture
+        caption.first.wait_for()
+        image = client.frame.locator("img").last
+        image.wait_for()
+        wait_for(
+            "the camera panel's image",
+            lambda: image.evaluate("(i) => i.complete && i.naturalWidth === 320") or None,
+        )
+        image.scroll_into_view_if_needed()
+        client.page.wait_for_timeout(1500)  # the software renderer draws the last change
+        client.page.screenshot(path=str(tmp_path / "14_scene_camera.png"))
+    finally:
+        client.close()
+    print(f"screenshots in {tmp_path}")

@@ -26,6 +26,7 @@ from app.errors import WorkerStoppedError
 from app.plans.workers import SupervisedWorker, serve_requests, start_worker
 from cdpr_core import CameraSpec
 
+RENDER_NICENESS = 10  # added to the worker's nice value: a background job
 _STOPPED = (
     "the camera's render worker stopped while rendering this capture (killed, or out of "
     "memory); a new one starts with the next capture"
@@ -36,6 +37,9 @@ def _serve(conn: Connection, scene: WallScene, camera: CameraSpec, data_dir: str
     """The worker's loop: (poses (K, 2), estimate (2,) or None, seed) in, ("capture",
     (name, metadata)) out."""
     start_worker()
+    # Pictures can wait, the drive loop cannot: on a machine with fewer free cores than
+    # busy threads the scheduler serves the console first (docs/camera.md, the run bench).
+    os.nice(RENDER_NICENESS)
 
     def answer(request: tuple[NDArray[np.float64], Any, int]) -> tuple[str, Any]:
         poses, estimate, seed = request

@@ -234,13 +234,15 @@ class CaptureJobs:
         """Called from the capture thread with (run_id, entry) after each stored capture."""
         self._listeners.append(listener)
 
-    def close(self, timeout_s: float = 10.0) -> None:
-        """Finish the queued captures (within ``timeout_s``), then stop the worker."""
+    def close(self, timeout_s: float = 10.0, *, stop_worker: bool = True) -> None:
+        """Finish the queued captures (within ``timeout_s``), then stop the worker (unless
+        another CaptureJobs shares it: benches)."""
         if self._thread is not None:
             self._queue.put(None)
             self._thread.join(timeout_s)
             self._thread = None
-        self.renderer.close()
+        if stop_worker:
+            self.renderer.close()
 
     # --- reading ---------------------------------------------------------------------
 

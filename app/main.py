@@ -35,7 +35,7 @@ from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
 from app.runs import Dispatcher, RunStore
-from app.runs.captures import build_captures
+from app.runs.captures import build_captures, camera_scene
 from app.runs.store import Retention
 from app.services import Services
 from app.settings import EXAMPLES_DIR, Settings
@@ -56,6 +56,8 @@ the `operator` role also writes, plans and moves the robot. Errors are
 def build_services(settings: Settings) -> Services:
     """Everything the console runs, from settings alone; the lifespan starts and stops it."""
     robot = RobotConfig.load(settings.robot_path)
+    # Files are checked before anything starts: a bad plant or ground truth names its field.
+    wall = camera_scene(settings) if settings.enable_camera else None
     drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -67,7 +69,7 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
-    cameras = build_captures(settings, robot, runs) if settings.enable_camera else None
+    cameras = None if wall is None else build_captures(settings, robot, runs, wall)
     return Services(
         settings=settings,
         robot=robot,

@@ -300,15 +300,20 @@ def _basics(defect: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def build_captures(settings: Settings, robot: RobotConfig, store: RunStore) -> CaptureJobs:
-    """The camera of a console: the plant and ground-truth files beside the robot file's
-    folder (the operator's missions folder first, then the shipped examples), checked now,
-    so a bad file stops the start with its field named."""
-    plant_path = _beside(settings, "plant.json")
-    defects_path = _beside(settings, "wall_defects.json")
-    scene = WallScene.load(Plant.load(plant_path), defects_path)
-    return CaptureJobs(store, scene, RenderWorker(scene, robot.camera, settings.data_dir),
-                       settings.data_dir)  # fmt: skip
+def camera_scene(settings: Settings) -> WallScene:
+    """The wall the console's camera sees: the plant and ground-truth files beside the robot
+    file (the operator's missions folder first, then the shipped examples), checked now, so
+    a bad file stops the start with its field named."""
+    plant = Plant.load(_beside(settings, "plant.json"))
+    return WallScene.load(plant, _beside(settings, "wall_defects.json"))
+
+
+def build_captures(
+    settings: Settings, robot: RobotConfig, store: RunStore, scene: WallScene
+) -> CaptureJobs:
+    """The camera of a console: its captures recorded in ``store``, rendered by one worker."""
+    worker = RenderWorker(scene, robot.camera, settings.data_dir)
+    return CaptureJobs(store, scene, worker, settings.data_dir)
 
 
 def _beside(settings: Settings, name: str) -> Path:

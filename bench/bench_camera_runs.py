@@ -13,7 +13,8 @@ camera (``CaptureJobs`` and its render worker process, the console's own).
   drive, with and without captures, REPEAT runs each, alternating, after one warm-up run
   each (the warm-up with captures starts the worker process). The pictures are
   rendered meanwhile in the worker; the time until the last one is stored is given too.
-- **Real time** (``clock="realtime"``, 50 ticks a second): one run each, and the
+- **Real time** (``clock="realtime"``, 50 ticks a second): one run each (alternating,
+  ``--realtime-repeat`` times), and the
   dispatcher's cadence counters at its end (``Dispatcher.cadence``: dry cycles, worst
   tick lag, the feeds a wall-clock drive would have waited for).
 """
@@ -107,6 +108,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--no-realtime", action="store_true")
+    parser.add_argument("--realtime-repeat", type=int, default=1, help="real-time runs each")
     args = parser.parse_args()
     print(
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -149,13 +151,13 @@ def main() -> None:
                 f"{ratios[1]:.3f}, median CPU {ratios[2]:.3f} (target at most 1.10)\n"
             )
             if not args.no_realtime:
-                print("Real time, one run each, the dispatcher's cadence at its end:\n")
+                print("Real time, the dispatcher's cadence at the end of each run:\n")
                 print(
                     "| captures | run s | ticks | dry cycles | worst tick lag ms "
                     "| wall-clock underrun ticks | starved ms |"
                 )
                 print("|---|---|---|---|---|---|---|")
-                for captures in (False, True):
+                for captures in [False, True] * args.realtime_repeat:
                     r = bench.run("realtime", captures)
                     c = r["cadence"]
                     print(

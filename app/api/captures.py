@@ -18,12 +18,14 @@ from fastapi import APIRouter, Header, Path, Query, Response
 from PIL import Image
 
 from app.api.deps import ServicesDep, Viewer
-from app.api.runs import ERRORS, RunIdPath
+from app.api.runs import RunIdPath
+from app.api.schemas import Problem
 from app.camera.storage import CaptureCorruptError, CaptureMissingError, encode_png, load_png
 from app.errors import AppError, NotFoundError
 from app.services import Services
 
 router = APIRouter(prefix="/runs", tags=["runs"])
+ERRORS: dict[int | str, dict[str, Any]] = {c: {"model": Problem} for c in (401, 403, 404, 422)}
 MIN_THUMBNAIL_PX = 16
 CACHE_CONTROL = "private, max-age=31536000, immutable"  # the bytes under a name never change
 WaypointPath = Annotated[

@@ -1,8 +1,9 @@
 """The inspection camera: the wall's appearance, capture rendering, PNG storage.
 
-Not wired into runs yet: a worker renders ``render_capture`` from the simulator's true
-poses over each dwell's exposure, ``store_png(encode_png(image))`` keeps the picture,
-and the run record holds the ``Capture`` metadata and the name (docs/camera.md).
+In runs (app/runs/captures.py): the render worker (``app.camera.worker``) renders
+``render_capture`` from the simulator's true poses over each dwell's exposure,
+``store_png(encode_png(image))`` keeps the picture, and the run record holds the
+``Capture`` metadata and the name (docs/camera.md).
 """
 
 from app.camera.capture import Capture, laplacian_variance, render_capture

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cdpr_core.checks import check_plan
 from cdpr_core.camera import exposure_problems
+from cdpr_core.checks import check_plan
 from cdpr_core.errors import InputError, PlanningError, PlanTooLargeError, Violation
 from cdpr_core.jerk_limited import build_s_curve
 from cdpr_core.kinematics import cable_state

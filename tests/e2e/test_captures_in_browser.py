@@ -55,7 +55,8 @@ def test_the_report_shows_thumbnails_and_opens_the_picture_marked(
     client = SceneClient(console, launch_client(playwright, tmp_path / "profile"))
     try:
         page = client.page
-        page.locator("#runs tbody tr", has_text=run_id[:8]).first.click()
+        # The runs table is redrawn every second: a click event needs no stable element.
+        page.locator(f"#runs tr[data-run-id='{run_id}']").dispatch_event("click")
         thumbs = page.locator(".capture-thumb img")
         thumbs.nth(2).wait_for()
         wait_for(

@@ -13,8 +13,9 @@ A thread of this module's own takes the queue and hands each window to the rende
 process (app/camera/worker.py), which renders, encodes and stores the PNG under
 ``data_dir/captures`` and answers with its name and metadata; the thread records them in
 the run's ``run_captures`` rows. A row is written ``pending`` when the window opens, so a
-console that stops before the picture exists leaves a row that says so. States:
-``pending``, ``stored``, ``failed`` (with the reason in words).
+console that stops before the picture exists leaves a row, which the next start marks
+``failed`` in words. States: ``pending``, ``stored``, ``failed`` (with the reason in
+words).
 
 A run that ends before a window is full (the last dwell ends the plan) renders the poses
 it has, and says so (``exposure_complete: false``).
@@ -46,6 +47,7 @@ log = logging.getLogger("cdpr.captures")
 F64 = NDArray[np.float64]
 Listener = Callable[[str, dict[str, Any]], None]
 THUMBNAIL_WIDTH_PX = 320
+STOPPED_BEFORE_RENDERED = "the console stopped before the picture was rendered"
 
 
 @dataclass
@@ -267,7 +269,7 @@ class CaptureJobs:
         present = image is not None and capture_path(self.data_dir, image).is_file()
         url = f"/api/v1/runs/{run_id}/captures/{row['waypoint']}"
         if row["state"] == "pending":
-            note = "being rendered (or the console stopped before it was)"
+            note = "being rendered"
         elif row["state"] == "failed":
             note = f"no picture: {row['reason']}"
         elif not present:
@@ -311,7 +313,9 @@ def camera_scene(settings: Settings) -> WallScene:
 def build_captures(
     settings: Settings, robot: RobotConfig, store: RunStore, scene: WallScene
 ) -> CaptureJobs:
-    """The camera of a console: its captures recorded in ``store``, rendered by one worker."""
+    """The camera of a console: its captures recorded in ``store``, rendered by one worker.
+    Captures a previous console left pending will never be rendered: they say so."""
+    store.fail_pending_captures(STOPPED_BEFORE_RENDERED)
     worker = RenderWorker(scene, robot.camera, settings.data_dir)
     return CaptureJobs(store, scene, worker, settings.data_dir)
 

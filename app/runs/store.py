@@ -363,6 +363,16 @@ class RunStore:
             )
             self._db.commit()
 
+    def fail_pending_captures(self, reason: str) -> int:
+        """Mark the captures a stopped console left pending as failed, with ``reason``."""
+        with self._lock:
+            count = self._db.execute(
+                "UPDATE run_captures SET state = 'failed', reason = ? WHERE state = 'pending'",
+                (reason,),
+            ).rowcount
+            self._db.commit()
+        return int(count)
+
     def captures(self, run_id: str) -> list[dict[str, Any]]:
         """The run's captures by waypoint: waypoint, at, state, image, reason, data."""
         with self._reading() as db:

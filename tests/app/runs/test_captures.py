@@ -14,8 +14,14 @@ from app.camera.worker import RenderWorker
 from app.drive import SimulatedDrive
 from app.drive.simulator import SimulatorConfig
 from app.runs import Dispatcher, RunStore
-from app.runs.captures import CaptureJobs
+from app.runs.captures import (
+    STOPPED_BEFORE_RENDERED,
+    CaptureJobs,
+    build_captures,
+    camera_scene,
+)
 from app.runs.models import RunInfo, RunState, utc_now
+from app.settings import Settings
 from cdpr_core import Plan, Plant, RobotConfig
 
 from ...conftest import MISSIONS
@@ -152,3 +158,21 @@ def _info(run_id: str, plan: Plan) -> RunInfo:
         reason=None,
         stopping=False,
     )
+
+
+def test_a_capture_left_pending_by_a_stopped_console_is_failed_in_words_at_the_next_start(
+    robot: RobotConfig, store: RunStore, dwell_plan: Plan, tmp_path: Path
+) -> None:
+    store.create_run(
+        _info("r2", dwell_plan), dwell_plan.summary(), dwell_plan.mission.to_json(), []
+    )
+    defect = {"waypoint": 1, "label": "tube 7", "target_mm": [1500.0, 900.0], "dwell_s": 1.0}
+    store.put_capture("r2", 1, "pending", defect)  # the window opened, then the console died
+    settings = Settings(data_dir=tmp_path, api_tokens={"t": "operator"}, enable_scene=False)
+    jobs = build_captures(settings, robot, store, camera_scene(settings))
+    try:
+        (entry,) = jobs.listing("r2")
+        assert entry["state"] == "failed" and entry["url"] is None
+        assert entry["image_note"] == f"no picture: {STOPPED_BEFORE_RENDERED}"
+    finally:
+        jobs.close()

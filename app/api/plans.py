@@ -18,7 +18,7 @@ ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 422)}
 PlanIdPath = Annotated[str, Path(max_length=64, description="plan_id from POST /plans")]
 
 
-def plan_out(plan: Plan) -> PlanOut:
+def plan_out(plan: Plan, route: dict[str, Any] | None = None) -> PlanOut:
     summary = plan.summary()
     segments = summary.pop("segments")
     return PlanOut(
@@ -30,6 +30,9 @@ def plan_out(plan: Plan) -> PlanOut:
         summary=summary,
         segments=[SegmentOut(**s) for s in segments],
         warnings=list(plan.warnings),
+        order=None if route is None else route["order"],
+        time_saved_s=None if route is None else route["time_saved_s"],
+        route=route,
     )
 
 
@@ -54,9 +57,18 @@ async def create_plan(
                 f"mission '{entry.name}' is not valid: {entry.error}", status_override=422
             )
         mission = entry.mission
-    plan = await services.plans.plan_async(mission)
+    plan, route = await services.plans.plan_ordered_async(mission, body.order, body.closed)
     response.headers["Location"] = f"/api/v1/plans/{plan.plan_id}"
-    return await run_in_threadpool(plan_out, plan)
+    return await run_in_threadpool(plan_out, plan, route)
+
+
+@router.get(
+    "/progress",
+    summary="Fastest orders being sought now, each with the fraction done (0..1)",
+    responses=ERRORS,
+)
+def plan_progress(services: ServicesDep, _: Viewer) -> dict[str, Any]:
+    return {"jobs": services.plans.progress.jobs()}
 
 
 @router.get(

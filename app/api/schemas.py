@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, model_validator
 
 from app.drive import FaultKind
 from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
@@ -125,6 +125,15 @@ class PlanRequest(BaseModel):
         max_length=MISSION_NAME_MAX,
         pattern=MISSION_NAME_PATTERN,
     )
+    order: Literal["as_given", "fastest"] = Field(
+        "as_given",
+        description="'fastest' reorders the defects after the first waypoint (the start) to "
+        "the order the planner times fastest, each keeping its label and dwell; at most "
+        "200 defects",
+    )
+    closed: StrictBool = Field(
+        False, description="With order 'fastest': a route that returns to the start"
+    )
 
     @model_validator(mode="after")
     def _exactly_one(self) -> PlanRequest:
@@ -198,6 +207,19 @@ class PlanOut(BaseModel):
     )
     segments: list[SegmentOut] = Field(description="Per-segment data")
     warnings: list[str] = Field(description="Things the planner changed or noticed, in words")
+    order: list[int] | None = Field(
+        None,
+        description="From POST: the visiting order planned, as indices into the waypoints "
+        "given (0 first; a closed route ends with 0 again)",
+    )
+    time_saved_s: float | None = Field(
+        None, description="From POST: the given order's time less this plan's, s"
+    )
+    route: dict[str, Any] | None = Field(
+        None,
+        description="From POST: how the order was found: method ('as_given', 'exact', "
+        "'local search'), given_time_s, time_s, lower_bound_s, gap_fraction, ...",
+    )
 
 
 class SamplesOut(BaseModel):

@@ -17,8 +17,15 @@ from typing import Any
 import numpy as np
 
 from app.errors import AppError, NotFoundError
+from app.plans.ordering import (
+    PlanProgress,
+    RouteCache,
+    as_given_route,
+    check_order_request,
+)
 from app.plans.workers import PlanWorkers
 from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, RobotConfig, plan_id_for
+from cdpr_core.routing import reordered_mission
 
 SAMPLE_COLUMNS = (
     "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
@@ -47,6 +54,8 @@ class PlanService:
         # before it allocates their arrays.
         self.max_samples = max(1, cache_bytes // PLAN_BYTES_PER_SAMPLE)
         self._lock = threading.Lock()
+        self.progress = PlanProgress()  # fastest orders being sought, for REST and the scene
+        self._routes = RouteCache()
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
@@ -65,6 +74,61 @@ class PlanService:
         plan = await self.workers.plan_async(mission, self.max_samples)
         self.remember(plan)
         return plan
+
+    # The order is part of what a plan is cached by: a fastest route is remembered by the
+    # mission as given and (closed), and its plan by the reordered mission's own plan_id.
+
+    def plan_ordered(
+        self, mission: Mission, order: str = "as_given", closed: bool = False
+    ) -> tuple[Plan, dict[str, Any]]:
+        """The plan of ``mission`` in ``order`` ("as_given" or "fastest") and the route:
+        ``order`` (indices into the given waypoints), ``time_saved_s`` and the rest of
+        RouteResult.to_dict(). InputError (422) for a bad order request."""
+        check_order_request(mission, order, closed)
+        if order == "as_given":
+            plan = self.plan(mission)
+            return plan, as_given_route(mission, plan)
+        key = (plan_id_for(mission, self.robot), closed)
+        route = self._routes.get(key)
+        if route is not None:
+            return self.plan(reordered_mission(mission, route["order"])), route
+        job = self.progress.begin(mission)
+        try:
+            plan, found = self.workers.plan_ordered(
+                mission, self.max_samples, closed, lambda f: self.progress.update(job, f)
+            )
+        finally:
+            self.progress.end(job)
+        return self._keep_route(key, plan, found)
+
+    async def plan_ordered_async(
+        self, mission: Mission, order: str = "as_given", closed: bool = False
+    ) -> tuple[Plan, dict[str, Any]]:
+        """``plan_ordered`` for the event loop."""
+        check_order_request(mission, order, closed)
+        if order == "as_given":
+            plan = await self.plan_async(mission)
+            return plan, as_given_route(mission, plan)
+        key = (plan_id_for(mission, self.robot), closed)
+        route = self._routes.get(key)
+        if route is not None:
+            return await self.plan_async(reordered_mission(mission, route["order"])), route
+        job = self.progress.begin(mission)
+        try:
+            plan, found = await self.workers.plan_ordered_async(
+                mission, self.max_samples, closed, lambda f: self.progress.update(job, f)
+            )
+        finally:
+            self.progress.end(job)
+        return self._keep_route(key, plan, found)
+
+    def _keep_route(
+        self, key: tuple[str, bool], plan: Plan, route: dict[str, Any] | None
+    ) -> tuple[Plan, dict[str, Any]]:
+        assert route is not None  # the worker orders whenever closed is given
+        self.remember(plan)
+        self._routes.put(key, route)
+        return plan, route
 
     def close(self) -> None:
         self.workers.close()

@@ -38,6 +38,7 @@ import anyio.to_thread
 
 from app.errors import WorkerStoppedError
 from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
+from app.plans.ordering import Progress, order_fastest, throttled
 from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
 
@@ -68,8 +69,10 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The worker's loop: (result path, mission, max_samples, hold_s) in, "taken" and then a
-    short reply out, until None. The console names the path, so it knows what to delete."""
+    """The worker's loop: (result path, mission, max_samples, hold_s, closed) in, "taken",
+    ("progress", fraction) while a fastest order is sought, then a short reply out, until
+    None. ``closed`` None plans as given; True or False orders the defects fastest first
+    (a closed or open route). The console names the path, so it knows what to delete."""
     _start_worker()
     while True:
         try:
@@ -78,12 +81,13 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
             return
         if request is None:
             return
-        path, mission, max_samples, hold_s = request
+        path, mission, max_samples, hold_s, closed = request
         try:
             conn.send(("taken", None))  # from here a death is this mission's failure
         except (OSError, EOFError):
             return
-        reply = _answer(Path(path), mission, robot, max_samples, hold_s)
+        progress = throttled(lambda fraction: conn.send(("progress", fraction)))
+        reply = _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress)
         try:
             conn.send(reply)
         except (OSError, EOFError):
@@ -93,9 +97,18 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
 
 
 def _answer(
-    path: Path, mission: Mission, robot: RobotConfig, max_samples: int | None, hold_s: float
+    path: Path,
+    mission: Mission,
+    robot: RobotConfig,
+    max_samples: int | None,
+    hold_s: float,
+    closed: bool | None = None,
+    progress: Progress | None = None,
 ) -> tuple[str, Any]:
+    route = None
     try:
+        if closed is not None:
+            mission, route = order_fastest(mission, robot, closed, progress)
         plan, kind = plan_mission(mission, robot, max_samples=max_samples), "plan"
     except PlanningError as exc:
         if exc.plan is None:
@@ -110,7 +123,7 @@ def _answer(
         return "unsent", f"{exc.strerror or exc} ({path.parent})"
     if hold_s:  # test hook: a window in which the file exists and no reply has gone
         time.sleep(hold_s)
-    return kind, None
+    return kind, route
 
 
 class _Worker:
@@ -121,10 +134,18 @@ class _Worker:
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
+    def plan(
+        self,
+        mission: Mission,
+        max_samples: int | None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """The plan (and, for ``closed`` not None, the fastest route first), see _serve."""
         path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
-            kind, value = self._ask((str(path), mission, max_samples, self._owner.hold_result_s))
+            request = (str(path), mission, max_samples, self._owner.hold_result_s, closed)
+            kind, value = self._ask(request, progress)
             if kind == "error":
                 raise value
             if kind == "unsent":
@@ -138,15 +159,19 @@ class _Worker:
                 raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
             if kind == "infeasible":
                 raise PlanningError(list(plan.violations), plan)
-            return plan
+            return plan, value
         finally:
             path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
 
-    def _ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
+    def _ask(self, request: tuple[Any, ...], progress: Progress | None) -> tuple[str, Any]:
         for _ in range(2):
             conn, process = self._running()
             if self._send(conn, request) and self._next(conn, process) == ("taken", None):
                 reply = self._next(conn, process)
+                while reply is not None and reply[0] == "progress":
+                    if progress is not None:
+                        progress(float(reply[1]))
+                    reply = self._next(conn, process)
                 if reply is None:  # it died with the mission: this mission's failure
                     self.stop(grace_s=0)
                     raise WorkerStoppedError(_STOPPED)
@@ -235,11 +260,25 @@ class PlanWorkers:
     def plan(self, mission: Mission, max_samples: int | None = None) -> Plan:
         """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible,
         PlanTooLargeError over ``max_samples``, WorkerStoppedError if the worker died."""
+        return self.plan_ordered(mission, max_samples)[0]
+
+    def plan_ordered(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan``, after ordering the defects fastest when ``closed`` is not None (an open
+        or closed route): the plan of the reordered mission and the route's figures."""
         if self.workers == 0:
-            return plan_mission(mission, self.robot, max_samples=max_samples)
+            route = None
+            if closed is not None:
+                mission, route = order_fastest(mission, self.robot, closed, progress)
+            return plan_mission(mission, self.robot, max_samples=max_samples), route
         worker = self._idle.get()
         try:
-            return worker.plan(mission, max_samples)
+            return worker.plan(mission, max_samples, closed, progress)
         finally:
             self._idle.put(worker)
 
@@ -249,11 +288,22 @@ class PlanWorkers:
         The wait happens on one of this pool's own threads (one per worker; later missions
         queue without a thread), not on the few that run request handlers.
         """
+        return (await self.plan_ordered_async(mission, max_samples))[0]
+
+    async def plan_ordered_async(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan_ordered`` for the event loop (see ``plan_async``)."""
         if self.workers == 0:
             return await anyio.to_thread.run_sync(
-                lambda: plan_mission(mission, self.robot, max_samples=max_samples)
+                lambda: self.plan_ordered(mission, max_samples, closed, progress)
             )
-        return await asyncio.wrap_future(self._waiting().submit(self.plan, mission, max_samples))
+        future = self._waiting().submit(self.plan_ordered, mission, max_samples, closed, progress)
+        return await asyncio.wrap_future(future)
 
     def close(self) -> None:
         """Stop every worker within a few seconds, busy or not, and remove the result files.

@@ -75,7 +75,7 @@ def plan_progress(services: ServicesDep, _: Viewer) -> dict[str, Any]:
     "/{plan_id}", response_model=PlanOut, summary="A plan held by the console", responses=ERRORS
 )
 def get_plan(plan_id: PlanIdPath, services: ServicesDep, _: Viewer) -> PlanOut:
-    return plan_out(services.plans.get(plan_id))
+    return plan_out(services.plans.get(plan_id), services.plans.route_of(plan_id))
 
 
 @router.get(

@@ -7,8 +7,16 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Path, Query, Response, status
 
 from app.api.deps import Operator, ServicesDep, Viewer
-from app.api.schemas import IDEMPOTENCY_KEY_PATTERN, Problem, RunCreate, RunList, RunOut
+from app.api.schemas import (
+    IDEMPOTENCY_KEY_PATTERN,
+    Problem,
+    RunContinue,
+    RunCreate,
+    RunList,
+    RunOut,
+)
 from app.idempotency import IdempotencyStore
+from app.runs.continuation import continue_run
 from app.runs.store import TELEMETRY_PAGE_DEFAULT, TELEMETRY_PAGE_MAX
 
 router = APIRouter(prefix="/runs", tags=["runs"])
@@ -16,8 +24,25 @@ ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
 RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
 
 
-def _out(run: Any) -> RunOut:
-    return RunOut.model_validate(run.to_dict())
+def _out(run: Any, links: dict[str, Any] | None = None) -> RunOut:
+    extra = {} if links is None else {k: links[k] for k in ("continues", "continued_by")}
+    return RunOut.model_validate({**run.to_dict(), **extra})
+
+
+def _linked(services: Any, runs: list[Any]) -> list[RunOut]:
+    """Runs with their continuation links (issue 15), read in one query."""
+    links = services.runs.continuation_links([r.run_id for r in runs])
+    return [_out(r, links[r.run_id]) for r in runs]
+
+
+IdempotencyKey = Annotated[
+    str | None,
+    Header(
+        description="Any unique string of visible ASCII (inner spaces allowed); retries reuse it",
+        max_length=200,
+        pattern=IDEMPOTENCY_KEY_PATTERN,
+    ),
+]
 
 
 @router.post(
@@ -68,12 +93,52 @@ def list_runs(
     offset: Annotated[int, Query(ge=0, le=1_000_000, description="Runs to skip")] = 0,
 ) -> RunList:
     runs = services.dispatcher.list_runs(limit, offset)
-    return RunList(runs=[_out(r) for r in runs], limit=limit, offset=offset)
+    return RunList(runs=_linked(services, runs), limit=limit, offset=offset)
 
 
 @router.get("/{run_id}", response_model=RunOut, summary="One run", responses=ERRORS)
 def get_run(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> RunOut:
-    return _out(services.dispatcher.get_run(run_id))
+    return _linked(services, [services.dispatcher.get_run(run_id)])[0]
+
+
+@router.post(
+    "/{run_id}/continue",
+    response_model=RunOut,
+    status_code=status.HTTP_202_ACCEPTED,
+    summary="A new run from the platform's position over the defects a faulted, aborted or "
+    "interrupted run did not capture; a retry with the same Idempotency-Key returns it",
+    responses=ERRORS,
+)
+def continue_stopped_run(
+    run_id: RunIdPath,
+    services: ServicesDep,
+    _: Operator,
+    response: Response,
+    idempotency_key: IdempotencyKey = None,
+    body: RunContinue | None = None,
+) -> RunOut:
+    asked = body or RunContinue()
+    store: IdempotencyStore = services.idempotency
+    fingerprint = f"continue|{run_id}|{asked.use_run_copy}"
+    with store.lock:  # also keeps two continuations of one run from racing
+        if idempotency_key is not None:
+            key = store.check_key(idempotency_key)
+            existing = store.find(key, fingerprint)
+            if existing is not None:
+                response.headers["Location"] = f"/api/v1/runs/{existing}"
+                response.headers["Idempotent-Replayed"] = "true"
+                return _linked(services, [services.dispatcher.get_run(existing)])[0]
+        run = continue_run(
+            run_id,
+            dispatcher=services.dispatcher,
+            plans=services.plans,
+            missions=services.missions,
+            use_run_copy=asked.use_run_copy,
+        )
+        if idempotency_key is not None:
+            store.save(idempotency_key, fingerprint, run.run_id)
+    response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
+    return _linked(services, [run])[0]
 
 
 @router.post("/{run_id}/pause", response_model=RunOut, summary="Decelerate along the path and hold",

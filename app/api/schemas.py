@@ -262,6 +262,18 @@ class RunCreate(BaseModel):
     )
 
 
+class RunContinue(BaseModel):
+    """Continue a faulted, aborted or interrupted run over the defects it did not capture."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{}]})
+
+    use_run_copy: StrictBool = Field(
+        False,
+        description="Continue with the run's own copy of the mission even though the "
+        "mission file changed since (without it that is refused, naming the version)",
+    )
+
+
 class FaultIn(BaseModel):
     """A fault to inject into the simulated drive."""
 
@@ -322,6 +334,10 @@ class RunOut(BaseModel):
         "dispatch (409) and a fault reset wait until this is false; the run's events then "
         "say 'at rest: the drive is free for the next run'",
     )
+    continues: str | None = Field(
+        None, description="The run this one continues (POST /runs/{id}/continue), if any"
+    )
+    continued_by: str | None = Field(None, description="The run that continues this one, if any")
 
 
 class RunList(BaseModel):

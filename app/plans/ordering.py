@@ -14,7 +14,7 @@ import itertools
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -128,21 +128,22 @@ class PlanProgress:
 
 
 class RouteCache:
-    """Routes by (plan_id of the mission as given, closed): the last ROUTES_KEPT."""
+    """Routes by a key: (plan_id of the mission as given, closed) for the ordering, or
+    the plan_id of the plan made (for GET /plans/{id}); the last ROUTES_KEPT."""
 
     def __init__(self, size: int = ROUTES_KEPT) -> None:
         self._lock = threading.Lock()
-        self._routes: OrderedDict[tuple[str, bool], dict[str, Any]] = OrderedDict()
+        self._routes: OrderedDict[Hashable, dict[str, Any]] = OrderedDict()
         self._size = size
 
-    def get(self, key: tuple[str, bool]) -> dict[str, Any] | None:
+    def get(self, key: Hashable) -> dict[str, Any] | None:
         with self._lock:
             route = self._routes.get(key)
             if route is not None:
                 self._routes.move_to_end(key)
             return route
 
-    def put(self, key: tuple[str, bool], route: dict[str, Any]) -> None:
+    def put(self, key: Hashable, route: dict[str, Any]) -> None:
         with self._lock:
             self._routes[key] = route
             self._routes.move_to_end(key)

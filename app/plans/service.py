@@ -56,6 +56,7 @@ class PlanService:
         self._lock = threading.Lock()
         self.progress = PlanProgress()  # fastest orders being sought, for REST and the scene
         self._routes = RouteCache()
+        self._plan_routes = RouteCache()  # the route each recent plan was made in
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
@@ -87,11 +88,11 @@ class PlanService:
         check_order_request(mission, order, closed)
         if order == "as_given":
             plan = self.plan(mission)
-            return plan, as_given_route(mission, plan)
+            return self._told(plan, as_given_route(mission, plan))
         key = (plan_id_for(mission, self.robot), closed)
         route = self._routes.get(key)
         if route is not None:
-            return self.plan(reordered_mission(mission, route["order"])), route
+            return self._told(self.plan(reordered_mission(mission, route["order"])), route)
         job = self.progress.begin(mission)
         try:
             plan, found = self.workers.plan_ordered(
@@ -108,11 +109,12 @@ class PlanService:
         check_order_request(mission, order, closed)
         if order == "as_given":
             plan = await self.plan_async(mission)
-            return plan, as_given_route(mission, plan)
+            return self._told(plan, as_given_route(mission, plan))
         key = (plan_id_for(mission, self.robot), closed)
         route = self._routes.get(key)
         if route is not None:
-            return await self.plan_async(reordered_mission(mission, route["order"])), route
+            reordered = reordered_mission(mission, route["order"])
+            return self._told(await self.plan_async(reordered), route)
         job = self.progress.begin(mission)
         try:
             plan, found = await self.workers.plan_ordered_async(
@@ -128,7 +130,15 @@ class PlanService:
         assert route is not None  # the worker orders whenever closed is given
         self.remember(plan)
         self._routes.put(key, route)
+        return self._told(plan, route)
+
+    def _told(self, plan: Plan, route: dict[str, Any]) -> tuple[Plan, dict[str, Any]]:
+        self._plan_routes.put(plan.plan_id, route)
         return plan, route
+
+    def route_of(self, plan_id: str) -> dict[str, Any] | None:
+        """The route the plan ``plan_id`` was last asked for in (None: not known)."""
+        return self._plan_routes.get(plan_id)
 
     def close(self) -> None:
         self.workers.close()

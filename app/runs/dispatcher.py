@@ -48,6 +48,7 @@ from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
 from app.errors import ConflictError
+from app.runs.continuation import annotate_report
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
@@ -443,6 +444,10 @@ class Dispatcher:
         return self.store.telemetry(run_id)
 
     def report(self, run_id: str) -> dict[str, Any]:
+        """The run's report, with which run captured each defect (app/runs/continuation.py)."""
+        return annotate_report(self._own_report(run_id), run_id, self.store, self._own_report)
+
+    def _own_report(self, run_id: str) -> dict[str, Any]:
         info = self.get_run(run_id)
         return build_report(
             info,

@@ -84,6 +84,14 @@ CREATE TABLE IF NOT EXISTS run_telemetry (
     following_error_l3_mm REAL
 );
 CREATE INDEX IF NOT EXISTS run_telemetry_by_run ON run_telemetry (run_id, t_s);
+-- issue 15: a run that continues a stopped one (app/runs/continuation.py); defect_sources
+-- is a JSON list: for each defect of the new run, the waypoint of that defect in the old.
+CREATE TABLE IF NOT EXISTS run_continuations (
+    run_id TEXT PRIMARY KEY REFERENCES runs (run_id),
+    continues TEXT NOT NULL UNIQUE REFERENCES runs (run_id),
+    defect_sources TEXT NOT NULL,
+    created_at TEXT NOT NULL
+);
 CREATE TABLE IF NOT EXISTS telemetry_decimated (
     run_id TEXT PRIMARY KEY REFERENCES runs (run_id),
     at TEXT NOT NULL,
@@ -400,6 +408,42 @@ class RunStore:
             db.rollback()
             raise
         return Decimation(run_id, rate_hz, before, after)
+
+    # --- continuations (issue 15) -------------------------------------------------------
+
+    def add_continuation(self, run_id: str, continues: str, defect_sources: list[int]) -> None:
+        """Record that ``run_id`` continues ``continues``; a run is continued at most once."""
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO run_continuations (run_id, continues, defect_sources, created_at) "
+                "VALUES (?, ?, ?, ?)",
+                (run_id, continues, _dumps(defect_sources), utc_now()),
+            )
+            self._db.commit()
+
+    def continuation_links(self, run_ids: Sequence[str]) -> dict[str, dict[str, Any]]:
+        """Per run id: ``continues``, ``continued_by`` (run ids or None) and
+        ``defect_sources`` (of the run itself, when it continues one)."""
+        ids = list(run_ids)
+        out: dict[str, dict[str, Any]] = {
+            r: {"continues": None, "continued_by": None, "defect_sources": None} for r in ids
+        }
+        if not ids:
+            return out
+        marks = ", ".join("?" * len(ids))
+        with self._reading() as db:
+            rows = db.execute(
+                "SELECT run_id, continues, defect_sources FROM run_continuations "
+                f"WHERE run_id IN ({marks}) OR continues IN ({marks})",
+                ids + ids,
+            ).fetchall()
+        for row in rows:
+            if row["run_id"] in out:
+                out[row["run_id"]]["continues"] = row["continues"]
+                out[row["run_id"]]["defect_sources"] = json.loads(row["defect_sources"])
+            if row["continues"] in out:
+                out[row["continues"]]["continued_by"] = row["run_id"]
+        return out
 
     def has_active_run(self) -> bool:
         active = [str(state) for state in ACTIVE_STATES]

@@ -18,7 +18,9 @@ import numpy as np
 
 from app.errors import AppError, NotFoundError
 from app.plans.ordering import (
+    OrderingJob,
     PlanProgress,
+    Progress,
     RouteCache,
     as_given_route,
     check_order_request,
@@ -80,11 +82,16 @@ class PlanService:
     # mission as given and (closed), and its plan by the reordered mission's own plan_id.
 
     def plan_ordered(
-        self, mission: Mission, order: str = "as_given", closed: bool = False
+        self,
+        mission: Mission,
+        order: str = "as_given",
+        closed: bool = False,
+        on_progress: Progress | None = None,
     ) -> tuple[Plan, dict[str, Any]]:
         """The plan of ``mission`` in ``order`` ("as_given" or "fastest") and the route:
         ``order`` (indices into the given waypoints), ``time_saved_s`` and the rest of
-        RouteResult.to_dict(). InputError (422) for a bad order request."""
+        RouteResult.to_dict(). InputError (422) for a bad order request. ``on_progress``
+        hears the fraction done while a fastest order is sought (as ``progress`` does)."""
         check_order_request(mission, order, closed)
         if order == "as_given":
             plan = self.plan(mission)
@@ -96,7 +103,7 @@ class PlanService:
         job = self.progress.begin(mission)
         try:
             plan, found = self.workers.plan_ordered(
-                mission, self.max_samples, closed, lambda f: self.progress.update(job, f)
+                mission, self.max_samples, closed, self._hearing(job, on_progress)
             )
         finally:
             self.progress.end(job)
@@ -118,11 +125,19 @@ class PlanService:
         job = self.progress.begin(mission)
         try:
             plan, found = await self.workers.plan_ordered_async(
-                mission, self.max_samples, closed, lambda f: self.progress.update(job, f)
+                mission, self.max_samples, closed, self._hearing(job, None)
             )
         finally:
             self.progress.end(job)
         return self._keep_route(key, plan, found)
+
+    def _hearing(self, job: OrderingJob, also: Progress | None) -> Progress:
+        def heard(fraction: float) -> None:
+            self.progress.update(job, fraction)
+            if also is not None:
+                also(fraction)
+
+        return heard
 
     def _keep_route(
         self, key: tuple[str, bool], plan: Plan, route: dict[str, Any] | None

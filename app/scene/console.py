@@ -30,6 +30,7 @@ import numpy as np
 import viser
 
 from app.errors import AppError, ConflictError, NotFoundError
+from app.runs.continuation import continue_run
 from app.scene import gate
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
@@ -37,6 +38,7 @@ from app.scene.live import LiveFeed, LiveState
 from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
+from app.scene.routing_actions import continue_offer, fastest_words, progress_teller
 from app.scene.summary import (
     bad_segments,
     drive_words,
@@ -511,6 +513,36 @@ class Scene:
                 "red",
             )
 
+    @_action("Fastest order")
+    def fastest_order(self, client: Any) -> None:
+        """Reorder the draft's defects (the first waypoint stays first) to the order the
+        plan service times fastest, as one undoable edit, and preview its plan."""
+        mission = self.draft.state.to_mission()
+        hear = progress_teller(
+            len(mission.waypoints) - 1, lambda words: self.tell(client, "Fastest order", words)
+        )
+        plan, route = self.services.plans.plan_ordered(mission, "fastest", on_progress=hear)
+        self.draft.reorder(route["order"])
+        self._show_preview(Preview(plan, "draft"))
+        self.tell(client, "Fastest order", fastest_words(route), "green")
+
+    @_action("Continue refused")
+    def continue_run(self, client: Any) -> None:
+        """Continue the newest stopped run over its defects left (POST /runs/{id}/continue)."""
+        offer = continue_offer(self.services.dispatcher)
+        if offer is None:
+            raise DraftError("no stopped run with defects left to continue")
+        run = continue_run(
+            offer[0],
+            dispatcher=self._dispatcher(),
+            plans=self.services.plans,
+            missions=self.services.missions,
+        )
+        if self._watch is not None:
+            self._watch.watch(run.run_id)
+        self.panel.show_continue(None)
+        self.tell_all("Run dispatched", f"continuing run {offer[0][:8]}: run {run.run_id[:8]}")
+
     def _plan_mission(self, mission: Mission) -> Plan:
         try:
             plan: Plan = self.services.plans.plan(mission)
@@ -789,6 +821,12 @@ class Scene:
                 )
                 labels[label] = info.run_id
                 runs.append(label)
+        try:
+            offer = continue_offer(self.services.dispatcher)
+        except Exception:  # a report that cannot be read must not stop the lists' refresh
+            log.exception("scene: the continue offer of the newest run could not be read")
+            offer = None
+        self.panel.show_continue(None if offer is None else offer[1])
         with self._lock:
             self._run_labels = labels
             if (missions, runs) == self._lists_shown:

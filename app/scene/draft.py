@@ -332,6 +332,21 @@ class Draft:
         self._edit(change)
         return moved_to
 
+    def reorder(self, order: Any) -> DraftState:
+        """Visit the waypoints in ``order`` (indices, the first waypoint first: the fastest
+        order of the plan service); one edit, undone like any other."""
+
+        def change(state: DraftState) -> DraftState:
+            n = len(state.waypoints)
+            whole = isinstance(order, list | tuple) and all(type(i) is int for i in order)
+            if not whole or sorted(order) != list(range(n)):
+                raise DraftError(f"an order names every one of the {n} waypoints once")
+            if n and order[0] != 0:
+                raise DraftError("the first waypoint stays first: it is the start")
+            return replace(state, waypoints=tuple(state.waypoints[i] for i in order))
+
+        return self._edit(change)
+
     def clear(self) -> DraftState:
         return self._edit(lambda state: replace(state, waypoints=()))
 

@@ -52,6 +52,8 @@ class PanelActions(Protocol):
     def open_mission(self, client: viser.ClientHandle, name: str, replay: bool) -> None: ...
     def replay_run(self, client: viser.ClientHandle, run_id: str) -> None: ...
     def refresh_lists(self, client: viser.ClientHandle) -> None: ...
+    def fastest_order(self, client: viser.ClientHandle) -> None: ...
+    def continue_run(self, client: viser.ClientHandle) -> None: ...
 
 
 def _from_client(callback: Callable[[viser.ClientHandle], None]) -> Callable[[Any], None]:
@@ -182,6 +184,15 @@ class ControlPanel:
         )
         self.plan_button = gui.add_button("Plan preview", icon=viser.Icon.ROUTE, color="blue")
         self.plan_button.on_click(_from_client(actions.plan))
+        # issue 15: reorder the defects (the first waypoint stays first); Undo puts it back.
+        self.fastest_button = gui.add_button(
+            "Fastest order",
+            icon=viser.Icon.ARROWS_SHUFFLE,
+            color="gray",
+            hint="Reorder the defects after the first to the order the planner times "
+            "fastest, then preview it; Undo puts the order back",
+        )
+        self.fastest_button.on_click(_from_client(actions.fastest_order))
         self.summary = gui.add_markdown("*No plan yet: add waypoints, then press Plan preview.*")
         with gui.add_folder("Animation"):
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
@@ -219,6 +230,11 @@ class ControlPanel:
         self.run_buttons.on_click(
             _from_client(lambda c: actions.run_command(c, self.run_buttons.value))
         )
+        # issue 15: shown for the newest run when it stopped with defects left.
+        self.continue_button = gui.add_button(
+            "Continue", icon=viser.Icon.PLAYER_PLAY, color="green", visible=False
+        )
+        self.continue_button.on_click(_from_client(actions.continue_run))
         # Texts below the buttons: their changing length moves no button.
         self.dispatch_reason = gui.add_markdown("")
         self.progress = gui.add_progress_bar(0.0, color="green")
@@ -346,6 +362,13 @@ class ControlPanel:
         """Dispatch is pressable only when the dispatcher would take the plan; else why not."""
         self.dispatch_button.disabled = why_not is not None
         self.dispatch_reason.content = "" if why_not is None else f"*Dispatch: {why_not}*"
+
+    def show_continue(self, label: str | None) -> None:
+        """The Run tab's "Continue: 3 of 5 defects left" button; hidden for None."""
+        if label is not None and self.continue_button.label != label:
+            self.continue_button.label = label
+        if self.continue_button.visible != (label is not None):
+            self.continue_button.visible = label is not None
 
     def show_events(self, markdown: str) -> None:
         self.events.content = markdown

@@ -355,6 +355,8 @@ async function showReport(runId, loud) {
     const report = await api(`/api/v1/runs/${encodeURIComponent(runId)}/report`);
     box.classList.remove("muted");
     box.replaceChildren(reportView(report));
+    // issue 15 (static/continue.js): the continuation links and the Continue button.
+    box.prepend(continueOffer(report, { api, say, refreshRuns, role: state.role }));
   } catch (error) {
     if (loud) handle(error);
   }

@@ -1,0 +1,105 @@
+"""The page offers "Continue: N of M defects left" under a stopped run's report, and its
+press continues the run (issue 15). Its own console, simulated clock; only the page."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.e2e.harness import (
+    ApiError,
+    Console,
+    SceneClient,
+    ensure_chromium,
+    launch_client,
+    running_console,
+    wait_for,
+)
+
+MISSION = {
+    "name": "west_wall_row_4",
+    "waypoints": [{"x_mm": 1000.0, "y_mm": 1000.0}]
+    + [
+        {"x_mm": x, "y_mm": y, "dwell_s": 8.0, "label": f"tube {k}"}
+        for k, (x, y) in enumerate([(700, 800), (1300, 800), (700, 1100), (1300, 1100)], 1)
+    ],
+    "profile": {"kind": "trapezoid", "v_max_mm_s": 200.0, "a_max_mm_s2": 300.0},
+}
+
+
+@pytest.fixture(scope="module")
+def own(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
+    ensure_chromium()
+    with running_console(tmp_path_factory.mktemp("continue")) as running:
+        yield running
+
+
+def _ready(console: Console) -> None:
+    def reset() -> bool:
+        try:
+            console.api("POST", "/api/v1/drive/reset")
+        except ApiError as exc:  # still in the fault reaction, or coming to rest
+            if exc.status != 409:
+                raise
+            return False
+        return True
+
+    wait_for("the fault reset", reset)
+    console.api("POST", "/api/v1/drive/enable")
+    console.api("POST", "/api/v1/drive/home")
+
+
+def _faulted_mid_way(console: Console) -> str:
+    console.api("POST", "/api/v1/drive/enable")
+    console.api("POST", "/api/v1/drive/home")
+    plan = console.api("POST", "/api/v1/plans", {"mission": MISSION})
+    run_id: str = console.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"]})["run_id"]
+
+    def captured() -> bool:
+        events = console.api("GET", f"/api/v1/runs/{run_id}/events")["events"]
+        return any(e["kind"] == "capture" for e in events)
+
+    wait_for("the first capture", captured)
+    console.api("POST", "/api/v1/drive/sim/faults", {"kind": "slack_cable"})
+    wait_for(
+        "the run to fault",
+        lambda: console.api("GET", f"/api/v1/runs/{run_id}")["state"] == "faulted",
+    )
+    _ready(console)
+    return run_id
+
+
+def test_the_report_offers_continue_and_the_press_continues_the_run(
+    own: Console, playwright: Any, tmp_path: Path
+) -> None:
+    old = _faulted_mid_way(own)
+    offer = own.api("GET", f"/api/v1/runs/{old}/report")["continuation"]
+    assert offer["possible"] and 0 < offer["n_left"] < 4
+    client = SceneClient(own, launch_client(playwright, tmp_path / "operator"))
+    try:
+        page = client.page
+        page.locator("#session", has_text="operator").wait_for()
+        page.locator(f"#runs tr[data-run-id='{old}']").click()
+        button = page.locator("#report button.continue-run")
+        button.wait_for()
+        assert button.inner_text() == f"Continue: {offer['n_left']} of 4 defects left"
+        button.click()
+        page.locator("#message", has_text=f"Continuing run {old[:8]}").wait_for()
+        new = wait_for(
+            "the continuation",
+            lambda: own.api("GET", f"/api/v1/runs/{old}")["continued_by"],
+        )
+        wait_for(
+            "the continuation to complete",
+            lambda: own.api("GET", f"/api/v1/runs/{new}")["state"] == "completed",
+        )
+        time.sleep(1.5)  # the page's poll rebuilds the chosen run's report on a change
+        page.locator(f"#runs tr[data-run-id='{old}']").click()
+        page.locator("#report .continue-offer", has_text=f"Continued by run {new[:8]}").wait_for()
+        assert page.locator("#report button.continue-run").count() == 0
+    finally:
+        client.close()

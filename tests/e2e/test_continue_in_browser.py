@@ -3,7 +3,6 @@ press continues the run (issue 15). Its own console, simulated clock; only the p
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -97,7 +96,6 @@ def test_the_report_offers_continue_and_the_press_continues_the_run(
             "the continuation to complete",
             lambda: own.api("GET", f"/api/v1/runs/{new}")["state"] == "completed",
         )
-        time.sleep(1.5)  # the page's poll rebuilds the chosen run's report on a change
         page.locator(f"#runs tr[data-run-id='{old}']").click()
         page.locator("#report .continue-offer", has_text=f"Continued by run {new[:8]}").wait_for()
         assert page.locator("#report button.continue-run").count() == 0

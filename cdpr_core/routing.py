@@ -703,8 +703,15 @@ def fastest_order(
     robot = robot or mission.robot or RobotConfig()
     rate = times.rate_hz
 
+    solved: dict[tuple[int, ...], float] = {}
+
     def planned(o: Sequence[int]) -> float:
-        return planned_cycles(times, mission.profile, robot, o)
+        # Each order once: for time_optimal every call is a solver batch (the given and
+        # the chosen order were solved twice, and the chosen one is often nearest's).
+        key = tuple(int(i) for i in o)
+        if key not in solved:
+            solved[key] = planned_cycles(times, mission.profile, robot, o)
+        return solved[key]
 
     def objective(o: Sequence[int]) -> float:
         return planned(o) + PENALTY_CYCLES * len(times.screened_out(o))

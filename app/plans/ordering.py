@@ -47,9 +47,11 @@ def check_order_request(mission: Mission, order: str, closed: bool) -> None:
 def order_fastest(
     mission: Mission, robot: RobotConfig, closed: bool, progress: Progress | None = None
 ) -> tuple[Mission, dict[str, Any]]:
-    """The mission in its fastest order and the route's figures (RouteResult.to_dict)."""
+    """The mission in its fastest order and the route's figures (RouteResult.to_dict, and
+    ``ordering_s``: the wall time of the matrix and the search)."""
     route = fastest_order(mission, robot, closed=closed, progress=progress)
-    return reordered_mission(mission, route.order), route.to_dict()
+    figures = {**route.to_dict(), "ordering_s": route.matrix_s + route.search_s}
+    return reordered_mission(mission, route.order), figures
 
 
 def as_given_route(mission: Mission, plan: Plan) -> dict[str, Any]:

@@ -16,8 +16,8 @@ import os
 import statistics
 import time
 
-from bench.bench_routing import PROFILES, ROBOT, defect_sets, mission_of
 from app.plans import PlanService, PlanWorkers
+from bench.bench_routing import PROFILES, ROBOT, defect_sets, mission_of
 from cdpr_core import plan_mission
 
 SIZES = (20, 50)

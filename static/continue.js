@@ -53,3 +53,28 @@ function continueOffer(report, page) {
   wrap.append(button);
   return wrap;
 }
+
+// Issue 15: a fastest order that takes longer than a second shows its progress in the
+// message strip, whoever asked for it (the scene, or an MES over REST). `state`, `api`,
+// `say` and `unsay` are console.js's (one global scope for the page's scripts).
+const PLAN_PROGRESS_MS = 500;
+
+async function watchPlanProgress() {
+  if (state.role) {
+    try {
+      const { jobs } = await api("/api/v1/plans/progress");
+      const slow = (jobs || []).filter((job) => job.elapsed_s >= 1);
+      if (slow.length) {
+        say(slow.map((job) => `Ordering ${job.n_defects} defects of '${job.mission_name}': ` +
+          `${Math.floor(100 * job.fraction)} %`).join("; "), false, "plan-progress");
+      } else {
+        unsay("plan-progress");
+      }
+    } catch (_) {
+      // the runs poll says what is wrong with the connection
+    }
+  }
+  setTimeout(watchPlanProgress, PLAN_PROGRESS_MS);
+}
+
+document.addEventListener("DOMContentLoaded", () => setTimeout(watchPlanProgress, PLAN_PROGRESS_MS));

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 
 from tests.e2e.harness import (
+    VIEWER_TOKEN,
     ApiError,
     Console,
     SceneClient,
@@ -53,23 +54,30 @@ def _ready(console: Console) -> None:
 
 
 def _faulted_mid_way(console: Console) -> str:
-    console.api("POST", "/api/v1/drive/enable")
-    console.api("POST", "/api/v1/drive/home")
-    plan = console.api("POST", "/api/v1/plans", {"mission": MISSION})
-    run_id: str = console.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"]})["run_id"]
+    """A run faulted after its first capture; tried again if a loaded machine let the run
+    end before the fault came (the simulated clock runs as fast as it can)."""
+    for _ in range(3):
+        console.api("POST", "/api/v1/drive/enable")
+        console.api("POST", "/api/v1/drive/home")
+        plan = console.api("POST", "/api/v1/plans", {"mission": MISSION})
+        run_id: str = console.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"]})["run_id"]
 
-    def captured() -> bool:
-        events = console.api("GET", f"/api/v1/runs/{run_id}/events")["events"]
-        return any(e["kind"] == "capture" for e in events)
+        def captured(run_id: str = run_id) -> bool:
+            events = console.api("GET", f"/api/v1/runs/{run_id}/events")["events"]
+            return any(e["kind"] == "capture" for e in events)
 
-    wait_for("the first capture", captured)
-    console.api("POST", "/api/v1/drive/sim/faults", {"kind": "slack_cable"})
-    wait_for(
-        "the run to fault",
-        lambda: console.api("GET", f"/api/v1/runs/{run_id}")["state"] == "faulted",
-    )
-    _ready(console)
-    return run_id
+        wait_for("the first capture", captured)
+        console.api("POST", "/api/v1/drive/sim/faults", {"kind": "slack_cable"})
+
+        def ended(run_id: str = run_id) -> str | None:
+            run = console.api("GET", f"/api/v1/runs/{run_id}")
+            return None if run["state"] in ("queued", "running", "paused") else run["state"]
+
+        state = wait_for("the run to end", ended)
+        _ready(console)
+        if state == "faulted":
+            return run_id
+    raise AssertionError("three runs ended before their fault")
 
 
 def test_the_report_offers_continue_and_the_press_continues_the_run(
@@ -99,5 +107,39 @@ def test_the_report_offers_continue_and_the_press_continues_the_run(
         page.locator(f"#runs tr[data-run-id='{old}']").click()
         page.locator("#report .continue-offer", has_text=f"Continued by run {new[:8]}").wait_for()
         assert page.locator("#report button.continue-run").count() == 0
+    finally:
+        client.close()
+
+
+def test_a_long_fastest_order_shows_its_progress_on_the_page(
+    own: Console, playwright: Any, tmp_path: Path
+) -> None:
+    import threading
+
+    from bench.bench_routing import defect_sets
+
+    points = defect_sets(200)[0]  # at the limit: seconds of ordering
+    mission = {
+        "name": "whole_wall",
+        "waypoints": [{"x_mm": float(x), "y_mm": float(y)} for x, y in points],
+        "profile": {"kind": "trapezoid", "v_max_mm_s": 200.0, "a_max_mm_s2": 200.0},
+    }
+    # A viewer's page: no scene, whose start in a software renderer shares the page's
+    # thread and can hold its timers for seconds.
+    client = SceneClient(own, launch_client(playwright, tmp_path / "viewer"), VIEWER_TOKEN)
+    try:
+        page = client.page
+        page.locator("#session", has_text="viewer").wait_for()
+        answer: list[Any] = []
+        request = threading.Thread(
+            target=lambda: answer.append(
+                own.api("POST", "/api/v1/plans", {"mission": mission, "order": "fastest"})
+            )
+        )
+        request.start()
+        page.locator("#message", has_text="Ordering 200 defects of 'whole_wall'").wait_for()
+        request.join(timeout=120)
+        assert answer and answer[0]["time_saved_s"] > 0
+        page.locator("#message", has_text="Ordering").wait_for(state="detached", timeout=20_000)
     finally:
         client.close()

@@ -42,26 +42,30 @@ def _captures(client: TestClient, run_id: str) -> int:
 
 
 def _faulted_mid_way(client: TestClient, mission: dict[str, Any] = SIX) -> str:
-    """A run of ``mission`` faulted after its first capture, with the drive ready again."""
-    _ready(client)
+    """A run of ``mission`` faulted after its first capture, with the drive ready again;
+    tried again if a loaded machine let the run end before the fault came (the simulated
+    clock runs as fast as it can)."""
     r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
     assert r.status_code == 201, r.json()
-    run_id = client.post(
-        "/api/v1/runs", json={"plan_id": r.json()["plan_id"]}, headers=OPERATOR
-    ).json()["run_id"]
-    deadline = time.monotonic() + 30
-    while _captures(client, run_id) < 1:
-        assert time.monotonic() < deadline, "the run never captured"
-        time.sleep(0.002)
-    client.post("/api/v1/drive/sim/faults", json={"kind": "slack_cable"}, headers=OPERATOR)
-    assert _wait_end(client, run_id)["state"] == "faulted"
-    deadline = time.monotonic() + 10
-    while client.get("/api/v1/drive", headers=VIEWER).json()["state"] != "fault":
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
-    assert client.post("/api/v1/drive/reset", headers=OPERATOR).status_code == 200
-    _ready(client)
-    return str(run_id)
+    for _ in range(3):
+        _ready(client)
+        run_id = client.post(
+            "/api/v1/runs", json={"plan_id": r.json()["plan_id"]}, headers=OPERATOR
+        ).json()["run_id"]
+        deadline = time.monotonic() + 30
+        while _captures(client, run_id) < 1:
+            assert time.monotonic() < deadline, "the run never captured"
+            time.sleep(0.002)
+        client.post("/api/v1/drive/sim/faults", json={"kind": "slack_cable"}, headers=OPERATOR)
+        state = _wait_end(client, run_id)["state"]
+        deadline = time.monotonic() + 10
+        while client.post("/api/v1/drive/reset", headers=OPERATOR).status_code != 200:
+            assert time.monotonic() < deadline, "the drive was never reset"
+            time.sleep(0.01)
+        _ready(client)
+        if state == "faulted":
+            return str(run_id)
+    raise AssertionError("three runs ended before their fault")
 
 
 def _report(client: TestClient, run_id: str) -> dict[str, Any]:
@@ -170,6 +174,8 @@ def test_continue_refusals_are_409_in_words(client: TestClient) -> None:
     r = _continue(client, stopped)
     assert r.status_code == 409 and "one run at a time" in r.json()["detail"]
     assert busy["run_id"] in r.json()["detail"]
+    r = _continue(client, busy["run_id"])  # the active run itself
+    assert r.status_code == 409 and "is still" in r.json()["detail"]
     assert _wait_end(client, busy["run_id"])["state"] == "completed"
     assert client.get(f"/api/v1/runs/{stopped}", headers=VIEWER).json()["continued_by"] is None
 

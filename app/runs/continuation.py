@@ -24,6 +24,7 @@ from typing import Any
 
 from app.errors import ConflictError, NotFoundError
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState
+from app.runs.report import build_report
 from app.runs.store import RunStore
 from cdpr_core import Mission
 
@@ -77,6 +78,18 @@ def annotate_report(
         "why_not": refusal(state, report["run"]["stopping"], links, n_left, run_id),
     }
     return report
+
+
+def continuation_offer(dispatcher: Any, run_id: str) -> dict[str, Any]:
+    """The report's ``continuation`` for ``run_id``, built without the run's telemetry
+    (the scene asks for it every few seconds; a long run has tens of thousands of rows)."""
+    store: RunStore = dispatcher.store
+
+    def own(rid: str) -> dict[str, Any]:
+        return build_report(dispatcher.get_run(rid), store.run_record(rid), store.events(rid), [])
+
+    offer: dict[str, Any] = annotate_report(own(run_id), run_id, store, own)["continuation"]
+    return offer
 
 
 def refusal(

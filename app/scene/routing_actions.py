@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from app.runs.continuation import CONTINUABLE
+from app.runs.continuation import CONTINUABLE, continuation_offer
 from app.runs.models import RunState
 
 PROGRESS_AFTER_S = 1.0  # the issue: progress shows where ordering takes longer than this
@@ -55,7 +55,7 @@ def continue_offer(dispatcher: Any) -> tuple[str, str] | None:
     if not newest or RunState(str(newest[0].state)) not in CONTINUABLE:
         return None
     run_id = newest[0].run_id
-    offer = dispatcher.report(run_id)["continuation"]
+    offer = continuation_offer(dispatcher, run_id)
     if not offer["possible"]:
         return None
     return run_id, f"Continue: {offer['n_left']} of {offer['n_defects']} defects left"

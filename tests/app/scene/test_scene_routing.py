@@ -116,3 +116,24 @@ def test_the_run_tab_offers_to_continue_a_faulted_run_and_continues_it(
     assert dispatcher.report(run_id)["continued_by"] == new.run_id
     scene.refresh_lists(client)
     assert not scene.panel.continue_button.visible
+
+
+def test_a_reorder_names_every_waypoint_once_and_keeps_the_first_first(robot: Any) -> None:
+    from app.scene.draft import Draft, DraftError
+
+    draft = Draft(robot)
+    for x, y in CROSSING[:3]:
+        draft.add(x, y)
+    for bad, words in (
+        ([0, 1], "every one of the 3"),
+        ([0, 1, 1], "every one of the 3"),
+        ([0, 1, True], "every one of the 3"),
+        ([1, 0, 2], "first waypoint stays first"),
+        ("012", "every one of the 3"),
+    ):
+        with pytest.raises(DraftError, match=words):
+            draft.reorder(bad)
+    draft.reorder([0, 2, 1])
+    assert [w.label for w in draft.state.waypoints] == ["D1", "D3", "D2"]
+    draft.undo()
+    assert [w.label for w in draft.state.waypoints] == ["D1", "D2", "D3"]

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cdpr_core import InputError, Mission, RobotConfig, plan_mission, workspace_map
@@ -52,12 +52,14 @@ def mission_of(points: np.ndarray, kind: str = "trapezoid", dwell_s: float = 0.0
 
 
 def brute_force_s(times: SegmentTimes, closed: bool) -> float:
-    """The best plan duration over every order of waypoints 1.. (all distinct here)."""
+    """The best plan duration over every order of waypoints 1.. (all distinct here).
+    A move that fails the screening is not a way to go (the router weighs it as such),
+    so an order using one only wins when every order does."""
     n = times.stop_of.size
     tail = [0] if closed else []
-    return min(
-        times.route_time_s([0, *perm, *tail]) for perm in itertools.permutations(range(1, n))
-    )
+    orders = [[0, *perm, *tail] for perm in itertools.permutations(range(1, n))]
+    fewest = min(len(times.screened_out(o)) for o in orders)
+    return min(times.route_time_s(o) for o in orders if len(times.screened_out(o)) == fewest)
 
 
 # --- the matrix
@@ -131,6 +133,7 @@ def test_exact_order_matches_brute_force(n: int, closed: bool) -> None:
 
 @settings(max_examples=25)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6), closed=st.booleans())
+@example(seed=292, n=5, closed=False)  # the unscreened optimum takes a move that fails screening
 def test_exact_order_matches_brute_force_on_random_sets(seed: int, n: int, closed: bool) -> None:
     mission = mission_of(feasible_points(n + 1, seed=seed))
     times = segment_times(mission, ROBOT)

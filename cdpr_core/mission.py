@@ -115,6 +115,12 @@ class ProfileSpec(BaseModel):
     j_max_mm_s3: float | None = Field(
         None, gt=0, le=10_000_000, description="Platform jerk limit, mm/s^3 (s_curve only)"
     )
+    shaping: Literal["zv", "zvd"] | None = Field(
+        None,
+        description="Input shaping of every segment, tuned to the lowest sway mode at its stop: "
+        "'zv' (half a sway period longer) or 'zvd' (a whole period, robust to a mistuned "
+        "frequency); absent: none (cdpr_core.shaping)",
+    )
 
     @model_validator(mode="after")
     def _limits_fit_the_kind(self) -> Self:

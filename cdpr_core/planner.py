@@ -31,11 +31,14 @@ from cdpr_core.mission import Mission, ProfileSpec, Waypoint
 from cdpr_core.profiles import (
     Profile,
     TimeScaled,
+    Trapezoid,
     equal_thirds_params,
     trapezoid_params,
     trapezoid_phase_samples,
 )
 from cdpr_core.robot import RobotConfig
+from cdpr_core.settle import settle_summary
+from cdpr_core.shaping import shape_segments
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
 from cdpr_core.topp import build_time_optimal
 
@@ -185,6 +188,7 @@ class Plan:
             "segments": [s.to_dict() for s in self.segments],
             "warnings": list(self.warnings),
             "violations": [v.to_dict() for v in self.violations],
+            "settle": settle_summary(self),
         }
 
 
@@ -342,6 +346,11 @@ def plan_mission(
         shapes = generic(profile, robot, points[:-1], points[1:])
         nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
         cruise = accel = np.ones_like(length)
+    if profile.shaping is not None:  # any kind: its segments convolved with the shaper
+        if not shapes:  # trapezoid kinds; cruise and accel stay the base's for the checks
+            shapes = [Trapezoid(*row) for row in zip(length.tolist(), cruise, accel, strict=True)]
+        shapes = shape_segments(shapes, robot, points[1:], profile.shaping)
+        nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
     move_cycles, dwell_cycles_f = _cycles_within_budget(nominal_s, dwell, rate, max_samples)
     cycles = move_cycles.astype(np.int64)
     stretch = nominal_s / (cycles / rate)

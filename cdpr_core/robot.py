@@ -78,6 +78,17 @@ class RobotConfig(BaseModel):
     tube_diameter_mm: float = Field(
         63.5, gt=0, le=10_000, description="Boiler wall: outer tube diameter, mm"
     )
+    cable_axial_stiffness_n: float = Field(
+        1.5e5,
+        le=1e15,
+        description="EA of each driven cable (rope modulus times metallic area), N; a cable of "
+        "length L is a spring of EA / L. Default: 2 mm 7x19 steel wire rope (robot.json notes)",
+    )
+    sway_damping_ratio: float = Field(
+        0.02,
+        description="Damping of the platform's sway as a fraction of critical (0 < zeta < 1); "
+        "steel and fibre ropes are of the order of 0.01-0.03",
+    )
     camera: CameraSpec = Field(
         default_factory=CameraSpec,
         description="The inspection camera (absent: the default camera and lens)",
@@ -94,6 +105,32 @@ class RobotConfig(BaseModel):
         if problem:
             raise ValueError(problem)
         return camera
+
+    @field_validator("cable_axial_stiffness_n")
+    @classmethod
+    def _stiff_cable(cls, value: float) -> float:
+        if value <= 0:
+            raise ValueError(
+                f"must be a positive axial stiffness EA in N, got {value:g}: a cable without "
+                "stiffness cannot hold the platform (about 1.5e5 N for a 2 mm steel rope)"
+            )
+        return value
+
+    @field_validator("sway_damping_ratio")
+    @classmethod
+    def _underdamped(cls, value: float) -> float:
+        if value <= 0:
+            raise ValueError(
+                f"must be above 0, got {value:g}: an undamped platform would sway for ever "
+                "(ropes give about 0.01-0.03)"
+            )
+        if value >= 1:
+            raise ValueError(
+                f"must be below 1, got {value:g}: the sway model assumes an underdamped "
+                "platform (1 is critical damping, where it no longer sways); ropes give about "
+                "0.01-0.03"
+            )
+        return value
 
     @model_validator(mode="after")
     def _geometry_is_possible(self) -> Self:

@@ -106,7 +106,9 @@ class WorkspaceMap:
 
     x_mm (nx,), y_mm (ny,); tension_n (ny, nx, 2); tension_margin_n (ny, nx),
     negative where a tension is out of range; feasible (ny, nx): the platform
-    can hold still there with both tensions in range and the edge margin kept.
+    can hold still there with both tensions in range and the edge margin kept;
+    lowest_mode_hz (ny, nx): the lowest in-plane sway frequency at rest there
+    (``cdpr_core.sway``), NaN where the stiffness is not positive or infinite.
     """
 
     x_mm: Array
@@ -114,6 +116,7 @@ class WorkspaceMap:
     tension_n: Array
     tension_margin_n: Array
     feasible: NDArray[np.bool_]
+    lowest_mode_hz: Array
 
     @property
     def feasible_fraction(self) -> float:
@@ -140,10 +143,14 @@ def workspace_map(robot: RobotConfig, resolution_mm: float) -> WorkspaceMap:
     tension = driven_tensions_n(robot, grid, np.zeros_like(grid))
     margin = tension_margin_n(robot, tension)
     feasible = (margin >= 0) & inside_margin(robot, grid)
+    from cdpr_core.sway import natural_frequencies_hz  # sway builds on these statics
+
+    lowest_hz = natural_frequencies_hz(robot, grid)[:, 0]
     return WorkspaceMap(
         x_mm=x,
         y_mm=y,
         tension_n=tension.reshape(ny, nx, 2),
         tension_margin_n=margin.reshape(ny, nx),
         feasible=feasible.reshape(ny, nx),
+        lowest_mode_hz=lowest_hz.reshape(ny, nx),
     )

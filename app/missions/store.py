@@ -24,9 +24,11 @@ MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
 MISSION_NAME_MAX = 64
 _MISSION_NAME = re.compile(MISSION_NAME_PATTERN)
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")  # files list() looks at
-# robot.json, plant.json, wall_defects.json: the files beside the shipped examples.
+# robot.json, robot_compliant.json, plant.json, wall_defects.json: the files beside the
+# shipped examples.
 RESERVED = {
     "robot": "the robot file",
+    "robot_compliant": "the compliant installation's robot file (bench/bench_settle.py)",
     "plant": "the plant file",
     "wall_defects": "the wall's ground-truth defects file",
 }

@@ -118,7 +118,8 @@ class DriveTrace:
     drive_position_mm (k, 2) from L2, L3; reference_position_mm (k, 2) where the setpoints
     put it (NaN where they meet no pose); tension_n (k, 2); following_error_mm (k, 2).
     ``events`` are the drive's events since the previous sync (or ``take_events``), oldest
-    first.
+    first. true_mm (k, 2): the simulator's true platform pose, swaying on the elastic cables
+    (drive_position_mm is where L2, L3 would hold it rigidly); None from a real drive.
     """
 
     cycle: NDArray[np.int64]
@@ -135,6 +136,7 @@ class DriveTrace:
     following_error_mm: Array
     telemetry: DriveTelemetry
     events: list[DriveEvent]
+    true_mm: Array | None = None
 
     @property
     def cycles(self) -> int:

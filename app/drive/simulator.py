@@ -29,6 +29,7 @@ from app.drive.faults import (
 from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.reference import UNBOUNDED, ReferenceGenerator
 from app.drive.state_machine import ENABLE_PATH, POWERED, Command, DriveState, next_state
+from app.drive.sway import PlatformSway, SwayChunk
 from app.drive.winch import ChunkResponse, ServoTuning, WinchPair
 from app.errors import ConflictError
 from cdpr_core import (
@@ -65,6 +66,11 @@ class SimulatorConfig:
     seed: int | None = 0
     start_position_mm: tuple[float, float] | None = None
     faults: tuple[tuple[str, float], ...] = ()
+    # The platform sways on elastic cables (app/drive/sway.py) when True; False keeps the
+    # rigid platform of before, where the true pose is where L2, L3 put it. Off by default
+    # until the fault diagnosis is settled: with sway, a jammed drum at speed snaps the
+    # cable and trips slack_cable before following_error (docs/settle.md).
+    sway: bool = False
 
 
 def _run_lengths(flags: NDArray[np.bool_], carried: int) -> NDArray[np.int64]:
@@ -90,6 +96,8 @@ class _Measured:
     position: Array
     tension: Array
     following_error: Array
+    true_pos: Array
+    sway: SwayChunk
     geometry_ok: bool = True
 
 
@@ -135,6 +143,7 @@ class SimulatedDrive:
         self._pos_hist: Array = np.zeros((2, 2))  # the last two platform positions
         self._tension: Array = np.zeros(2)
         self._ref_stale = True
+        self._sway = PlatformSway(robot, self._rate_hz, np.asarray(start, dtype=np.float64))
         self._place_at(np.asarray(start, dtype=np.float64), lengths)
         self._telemetry: DriveTelemetry | None = None
         for kind, after_s in self.config.faults:
@@ -265,6 +274,7 @@ class SimulatedDrive:
                 self._epoch = (self._cycle, self._t_s)
                 self._rate_hz = float(control_rate_hz)
                 self._winch.set_rate(self._rate_hz)
+                self._sway.rate_hz = self._rate_hz
                 self._ref.ts_s = 1.0 / self._rate_hz
                 self._set_timeouts()
             self._invalidate()
@@ -326,6 +336,22 @@ class SimulatedDrive:
             self._disturbance = disturbance_for(self._active, self.robot)
             self._invalidate()
 
+    def nudge_platform(
+        self, offset_mm: tuple[float, float], speed_mm_s: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
+        """Push the platform off where the cables hold it (a hand, a gust): it sways back.
+
+        Simulator only, like fault injection; the winches do not move.
+        """
+        with self._lock:
+            if not self.config.sway:
+                raise ValueError("the platform is rigid (SimulatorConfig.sway is False)")
+            values = np.array([*offset_mm, *speed_mm_s], dtype=np.float64)
+            if values.shape != (4,) or not np.isfinite(values).all():
+                raise ValueError("offset_mm and speed_mm_s must be two finite numbers each")
+            self._sway.nudge(values[:2], values[2:])
+            self._invalidate()
+
     @property
     def injected_faults(self) -> tuple[str, ...]:
         return tuple(sorted(str(k) for k in self._active | set(self._schedule)))
@@ -366,6 +392,7 @@ class SimulatedDrive:
                 reference_position_mm=joined["reference_position_mm"],
                 tension_n=joined["tension_n"],
                 following_error_mm=joined["following_error_mm"],
+                true_mm=joined["true_mm"],
                 telemetry=self.telemetry(),
                 events=events,
             )
@@ -435,11 +462,12 @@ class SimulatedDrive:
         if m.response is not None:
             self._winch.commit(m.response, m.setpoint, n)
             self._ref.commit(m.setpoint[:n])
+        self._sway.commit(m.sway, n)
         ts = 1.0 / self._rate_hz
         cycles = self._cycle + np.arange(1, n + 1)
         t = self._epoch[1] + (cycles - self._epoch[0]) * ts  # no drift from summing steps
         self._cycle = int(cycles[-1])
-        self._pos_hist = np.vstack([self._pos_hist, m.drive_pos[:n]])[-2:]
+        self._pos_hist = np.vstack([self._pos_hist, m.true_pos[:n]])[-2:]
         self._last = {
             "sensors": m.sensors[n - 1],
             "position": m.position[n - 1],
@@ -465,6 +493,7 @@ class SimulatedDrive:
             "reference_position_mm": m.reference_pos[:n],
             "tension_n": m.tension[:n],
             "following_error_mm": m.following_error[:n],
+            "true_mm": m.true_pos[:n],
         }
 
     def _measure(self, k: int) -> _Measured:
@@ -490,11 +519,15 @@ class SimulatedDrive:
             drive_pos = self._solve(length23, (2, 3))
             geometry_ok = not np.isnan(drive_pos).any()
             drive_pos = np.where(np.isnan(drive_pos), self._pos_hist[-1], drive_pos)
+        # The platform sways on the elastic cables behind the winches (app/drive/sway.py);
+        # the string pots, and the tensions, see where it truly is.
+        sway = self._sway.respond(drive_pos, rigid=not self.config.sway)
+        true_pos = drive_pos + sway.offset_mm
         anchors = robot.anchors_mm
         sensor_true = np.column_stack(
             [
-                np.hypot(*(drive_pos - anchors[0]).T),
-                np.hypot(*(drive_pos - anchors[3]).T),
+                np.hypot(*(true_pos - anchors[0]).T),
+                np.hypot(*(true_pos - anchors[3]).T),
             ]
         )
         sensors = sensor_true + np.asarray(dist.sensor_offset_mm)
@@ -504,11 +537,11 @@ class SimulatedDrive:
             res = self.config.sensor_resolution_mm
             sensors = np.round(sensors / res) * res
         sensors = np.where(np.asarray(dist.sensor_lost)[None, :], 0.0, sensors)
-        hist = np.vstack([self._pos_hist, drive_pos])
+        hist = np.vstack([self._pos_hist, true_pos])
         accel = (hist[2:] - 2 * hist[1:-1] + hist[:-2]) * self._rate_hz**2
         accel = accel + np.asarray(dist.external_accel_mm_s2(robot))
         with np.errstate(all="ignore"):
-            tension = driven_tensions_n(robot, drive_pos, accel)
+            tension = driven_tensions_n(robot, true_pos, accel)
         return _Measured(
             setpoint=setpoint,
             sequence=sequence,
@@ -521,6 +554,8 @@ class SimulatedDrive:
             position=self._estimate(sensors),
             tension=tension,
             following_error=setpoint - length23,
+            true_pos=true_pos,
+            sway=sway,
             geometry_ok=geometry_ok,
         )
 
@@ -731,6 +766,7 @@ class SimulatedDrive:
 
     def _place_at(self, position_mm: Array, lengths_mm: Array) -> None:
         self._winch.place(lengths_mm[1:3])
+        self._sway.place(position_mm)
         self._ref.hold(lengths_mm[1:3])
         self._pos_hist = np.repeat(np.asarray(position_mm, dtype=np.float64)[None, :], 2, axis=0)
         self._tension = driven_tensions_n(self.robot, position_mm, [0.0, 0.0])[0]

@@ -1,15 +1,18 @@
 """How long the platform sways after each stop of a plan, and when a picture is sharp.
 
-Each segment's reference acceleration a(t) (the plan's samples) drives the modes of the
-stop pose (``cdpr_core.sway``), taken as constant over the segment and at rest at its
-start: mode j obeys q'' + 2 zeta w q' + w^2 q = -phi_jᵀ a(t). After the stop at T the
-mode rings down freely,
+Each segment's reference acceleration a(t) (the plan's samples) drives the sway modes
+(``cdpr_core.sway``), at rest at the segment's start (a dwell that ends before the sway
+has died out carries some over; not modelled): mode j obeys
+q'' + 2 zeta w q' + w^2 q = -phi_jᵀ a(t). After the stop at T the mode rings down freely,
 
     q(T + t) = Im(C e^(lambda t)) / w_d,   C = integral of -phi_jᵀ a(tau) e^(lambda (T - tau)),
 
 lambda = -zeta w + i w_d: displacement amplitude |C| / w_d and speed amplitude
-w |C| / w_d, both decaying as e^(-zeta w t). The blur of an exposure E starting t after
-arrival is at most E times the summed speed amplitudes, over the camera's mm per pixel;
+w |C| / w_d, both decaying as e^(-zeta w t). The stiffness changes along the path: each
+sample drives the modes of its own pose, and the phase a mode gathers to the stop is the
+sum of its local poles. The blur of an exposure E starting t after arrival is at most E
+times the peak speed, the root sum of squares of the modes' speed amplitudes (their
+directions are orthogonal), over the camera's mm per pixel;
 ``settle_s`` is the first t where that bound is below ``max_blur_px`` (0 when it already
 is at arrival). The bound is what the settle gate measures over a window of half a
 period or more, so the two agree; a picture that happens to fall on a turning point of
@@ -21,6 +24,7 @@ moves every later stop: ``time_to_last_sharp_s`` adds those waits up.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -108,8 +112,13 @@ class SettlePrediction:
 def blur_bound_px(
     speed_mm_s: Array, decay_per_s: Array, after_s: Array, camera: CameraSpec
 ) -> Array:
-    """E / (mm per px) times the summed mode speed amplitudes (K, M), t = after_s (K,)."""
-    speed = (speed_mm_s * np.exp(-decay_per_s * after_s[:, None])).sum(axis=1)
+    """E / (mm per px) times the platform's peak speed, t = after_s (K,) after arrival.
+
+    The mode directions are orthogonal, so the speed is at most the root sum of squares of
+    the modes' speed amplitudes speed_mm_s (K, M), each decaying at decay_per_s (K, M).
+    """
+    decayed = speed_mm_s * np.exp(-decay_per_s * after_s[:, None])
+    speed = np.sqrt((decayed**2).sum(axis=1))
     blur: Array = speed * camera.exposure_s / camera.mm_per_px
     return blur
 
@@ -122,8 +131,9 @@ def settle_times_s(speed_mm_s: Array, decay_per_s: Array, camera: CameraSpec) ->
     k = speed_mm_s.shape[0]
     limit = camera.max_blur_px
     blur0 = blur_bound_px(speed_mm_s, decay_per_s, np.zeros(k), camera)
-    # Each of the M terms below limit / M is enough: an upper end for the bisection.
-    per_term = speed_mm_s * camera.exposure_s / camera.mm_per_px * speed_mm_s.shape[1] / limit
+    # Each of the M terms below limit / sqrt(M) is enough: an upper end for the bisection.
+    m = speed_mm_s.shape[1]
+    per_term = speed_mm_s * camera.exposure_s / camera.mm_per_px * math.sqrt(m) / limit
     with np.errstate(divide="ignore", invalid="ignore"):
         hi = np.nanmax(np.where(per_term > 1, np.log(per_term) / decay_per_s, 0.0), axis=1)
     hi = np.where(np.isfinite(hi), hi, 0.0)
@@ -140,37 +150,49 @@ def settle_times_s(speed_mm_s: Array, decay_per_s: Array, camera: CameraSpec) ->
 def residual_after_stops(
     robot: RobotConfig,
     t_s: Array,
+    position_mm: Array,
     accel_mm_s2: Array,
     first_sample: NDArray[np.int64],
     last_sample: NDArray[np.int64],
-    stop_mm: Array,
+    along_path: bool = True,
 ) -> tuple[Array, Array, Array, Array]:
-    """Mode amplitudes at each stop from the reference acceleration of its segment.
+    """Mode amplitudes at each stop from the reference motion of its segment.
 
-    t_s (N,), accel_mm_s2 (N, 2) on a uniform grid; segment k moves over samples
-    first_sample[k] + 1 .. last_sample[k] and stops at stop_mm[k] (K, 2).
-    Returns frequency_hz, residual_mm, residual_speed_mm_s and decay_per_s, each (K, 2).
+    t_s (N,), position_mm and accel_mm_s2 (N, 2) on a uniform grid; segment k moves over
+    samples first_sample[k] + 1 .. last_sample[k] and stops at position_mm[last_sample[k]].
+    Each sample drives the modes of its own pose (the stiffness changes along the path:
+    the phase a mode gathers is the integral of its local pole, lowest mode to lowest
+    mode, directions matched to the stop's). Returns the stop's frequency_hz, residual_mm,
+    residual_speed_mm_s and decay_per_s, each (K, 2). ``along_path=False`` holds the stop's
+    modes over the whole segment (the single modelled mode a shaper is tuned to).
     """
-    m = modes(robot, stop_mm)
+    stop = modes(robot, position_mm[last_sample])
     counts = (last_sample - first_sample).astype(np.int64)
     seg = np.repeat(np.arange(counts.size), counts)
     starts = np.repeat(np.cumsum(counts) - counts, counts)
     samples = np.repeat(first_sample + 1, counts) + (np.arange(seg.size) - starts)
     ts = float(t_s[1] - t_s[0]) if t_s.size > 1 else 1.0
-    lam = m.poles  # (K, 2)
-    force = -np.einsum("nij,ni->nj", m.shapes[seg], accel_mm_s2[samples])  # (n, 2) per mode
-    to_stop_s = t_s[last_sample][seg] - t_s[samples]
+    local = modes(robot, position_mm[samples] if along_path else position_mm[last_sample][seg])
+    shapes = local.shapes  # (n, 2, 2), columns: mode directions, signs as eigh left them
+    sign = np.sign(np.einsum("nij,nij->nj", shapes, stop.shapes[seg]))
+    shapes = shapes * np.where(sign == 0, 1.0, sign)[:, None, :]
+    force = -np.einsum("nij,ni->nj", shapes, accel_mm_s2[samples])  # (n, 2) per mode
+    # phase and decay from each sample to the stop: the sum of the later samples' poles
     with np.errstate(invalid="ignore"):
-        terms = force * np.exp(lam[seg] * to_stop_s[:, None]) * ts
+        pole_ts = local.poles * ts
+        after = np.vstack([np.cumsum(pole_ts[::-1], axis=0)[::-1], np.zeros((1, 2))])
+        seg_end = np.cumsum(counts) - 1  # index in ``samples`` of each segment's last one
+        # strictly later samples of the same segment: after[i + 1] - after[end + 1]
+        to_stop = after[1:] - after[seg_end + 1][seg]
+        terms = force * np.exp(to_stop) * ts
     c = np.zeros((counts.size, 2), dtype=np.complex128)
     np.add.at(c, seg, terms)
-    wd = m.damped_omega_rad_s
-    amplitude = np.abs(c) / wd
+    amplitude = np.abs(c) / stop.damped_omega_rad_s
     return (
-        m.frequency_hz,
+        stop.frequency_hz,
         amplitude,
-        m.omega_rad_s * amplitude,
-        robot.sway_damping_ratio * m.omega_rad_s,
+        stop.omega_rad_s * amplitude,
+        robot.sway_damping_ratio * stop.omega_rad_s,
     )
 
 
@@ -189,7 +211,7 @@ def predict_settle(plan: Plan) -> SettlePrediction:
             robot.camera.exposure_s,
         )  # fmt: skip
     freq, residual, speed, decay = residual_after_stops(
-        robot, plan.t_s, plan.accel_mm_s2, first, last, stops
+        robot, plan.t_s, plan.position_mm, plan.accel_mm_s2, first, last
     )
     camera = robot.camera
     return SettlePrediction(

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from cdpr_core import InputError, Mission, RobotConfig, plan_mission, trapezoid
-from cdpr_core.settle import predict_settle, settle_times_s
+from cdpr_core import InputError, Mission, Plan, RobotConfig, plan_mission, trapezoid
+from cdpr_core.settle import predict_settle, residual_after_stops, settle_times_s
 from cdpr_core.shaping import Shaped, shaper_impulses
 from cdpr_core.sway import modes
 
@@ -44,11 +44,21 @@ def _mission(profile: dict[str, object], shaping: str | None = None) -> Mission:
 
 @pytest.mark.parametrize("kind", list(PROFILES))
 def test_zv_cuts_the_modelled_residual_by_90_percent(compliant: RobotConfig, kind: str) -> None:
-    plain = predict_settle(plan_mission(_mission(PROFILES[kind]), compliant))
-    shaped = predict_settle(plan_mission(_mission(PROFILES[kind], "zv"), compliant))
-    lowest_plain, lowest_shaped = plain.residual_mm[0, 0], shaped.residual_mm[0, 0]
-    assert lowest_plain > 0.01  # a real residual to cut (mm)
-    assert lowest_shaped <= 0.1 * lowest_plain
+    def lowest_residual_mm(plan: Plan, along_path: bool) -> float:
+        segment = plan.segments[0]
+        first, last = np.array([segment.first_sample]), np.array([segment.last_sample])
+        _, residual, _, _ = residual_after_stops(
+            compliant, plan.t_s, plan.position_mm, plan.accel_mm_s2, first, last, along_path
+        )
+        return float(residual[0, 0])
+
+    plain = plan_mission(_mission(PROFILES[kind]), compliant)
+    shaped = plan_mission(_mission(PROFILES[kind], "zv"), compliant)
+    # the mode the shaper is tuned to: the stop pose's lowest
+    assert lowest_residual_mm(plain, False) > 0.01  # a real residual to cut (mm)
+    assert lowest_residual_mm(shaped, False) <= 0.1 * lowest_residual_mm(plain, False)
+    # along the path the frequency drifts from the stop's, so less is cut (80-85 % here)
+    assert lowest_residual_mm(shaped, True) <= 0.25 * lowest_residual_mm(plain, True)
 
 
 @pytest.mark.parametrize("shaping", ["zv", "zvd"])
@@ -132,9 +142,8 @@ def test_settle_prediction_compliant_trapezoid_waits(compliant: RobotConfig) -> 
     assert settle.blur_px_at_arrival[0] > compliant.camera.max_blur_px
     assert settle.settle_s[0] > 0
     # the bound at settle_s is the camera's limit, by construction
-    speed = (
-        settle.residual_speed_mm_s[0] * np.exp(-settle.decay_per_s[0] * settle.settle_s[0])
-    ).sum()
+    decayed = settle.residual_speed_mm_s[0] * np.exp(-settle.decay_per_s[0] * settle.settle_s[0])
+    speed = np.sqrt((decayed**2).sum())  # the modes move at right angles
     blur = speed * compliant.camera.exposure_s / compliant.camera.mm_per_px
     assert blur == pytest.approx(compliant.camera.max_blur_px, rel=1e-6)
     summary = plan.summary()["settle"]

@@ -12,6 +12,7 @@ from cdpr_core.errors import CdprError, PlanningError
 from cdpr_core.mission import Mission
 from cdpr_core.planner import Plan, plan_mission
 from cdpr_core.robot import RobotConfig
+from cdpr_core.settle_options import SettleOption, compare_settle
 
 DEFAULT_ROBOT = Path("missions/robot.json")
 _LIMITS = (
@@ -55,7 +56,38 @@ def _table(plan: Plan) -> str:
         )
     for seg in plan.segments:  # time-optimal and s-curve profiles say what limits them
         lines += [f" {seg.index + 1:>3}  {words}" for words in seg.limited_by]
+    lines += _settle_lines(s["settle"])
     lines += [f"warning: {w}" for w in plan.warnings]
+    return "\n".join(lines)
+
+
+def _settle_lines(settle: dict[str, Any]) -> list[str]:
+    lines = ["", " stop  lowest mode Hz  blur px at arrival  settle s  extra hold s"]
+    for stop in settle["stops"]:
+        hz, blur, wait, extra = (
+            stop[k] for k in ("lowest_mode_hz", "blur_px_at_arrival", "settle_s", "extra_hold_s")
+        )
+        if hz is None or blur is None or wait is None or extra is None:
+            lines.append(f" {stop['segment'] + 1:>4}  no sway mode at this pose")
+            continue
+        lines.append(
+            f" {stop['segment'] + 1:>4}  {hz:13.1f}  {blur:18.2f}  {wait:8.2f}  {extra:11.2f}"
+        )
+    if settle["time_to_last_sharp_s"] is not None:
+        lines.append(f"last sharp picture at {settle['time_to_last_sharp_s']:.2f} s")
+    return lines
+
+
+def _options_table(options: list[SettleOption]) -> str:
+    lines = [" profile       shaping  plan s  last sharp s  extra hold s"]
+    for o in options:
+        if o.refused:
+            lines.append(f" {o.kind:<12}  {o.shaping or '-':<7}  refused: {o.refused}")
+        else:
+            lines.append(
+                f" {o.kind:<12}  {o.shaping or '-':<7}  {o.duration_s:6.2f}  "
+                f"{o.time_to_last_sharp_s:12.2f}  {o.extra_hold_s:12.2f}"
+            )
     return "\n".join(lines)
 
 
@@ -69,6 +101,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{DEFAULT_ROBOT} when present, else the built-in default)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--settle",
+        action="store_true",
+        help="compare profile kinds and shaping by the time to the last sharp picture",
+    )
     args = parser.parse_args(argv)
     try:
         mission = Mission.load(args.mission)
@@ -83,6 +120,13 @@ def main(argv: list[str] | None = None) -> int:
     except CdprError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.settle:
+        options = compare_settle(mission, plan.robot)
+        if args.json:
+            print(json.dumps([o.to_dict() for o in options], indent=2))
+        else:
+            print(_options_table(options))
+        return 0
     print(json.dumps(plan.summary(), indent=2) if args.json else _table(plan))
     return 0
 

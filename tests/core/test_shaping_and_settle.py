@@ -160,3 +160,28 @@ def test_settle_time_of_one_mode_is_the_log_decrement(compliant: RobotConfig) ->
     decay = np.array([[0.5, 1.0]])
     expected = math.log(8.0 / cam.max_blur_px) / 0.5
     assert settle_times_s(speed, decay, cam)[0] == pytest.approx(expected, rel=1e-9)
+
+
+def test_compare_settle_ranks_by_the_last_sharp_picture(compliant: RobotConfig) -> None:
+    from cdpr_core.settle_options import compare_settle
+
+    options = compare_settle(_mission(PROFILES["trapezoid"]), compliant)
+    kinds = {(o.kind, o.shaping) for o in options}
+    assert ("trapezoid", None) in kinds and ("time_optimal", "zvd") in kinds
+    assert ("s_curve", None) not in kinds  # no j_max in the mission: not built
+    ranked = [o.time_to_last_sharp_s for o in options if not o.refused]
+    assert ranked == sorted(ranked)
+    plain = next(o for o in options if (o.kind, o.shaping) == ("trapezoid", None))
+    shaped = next(o for o in options if (o.kind, o.shaping) == ("trapezoid", "zv"))
+    # near the soft top centre a ZV-shaped trapezoid reaches its sharp picture first
+    assert plain.extra_hold_s == 0.0 and shaped.time_to_last_sharp_s < plain.time_to_last_sharp_s
+
+
+def test_cli_prints_the_settle_comparison(capsys: pytest.CaptureFixture[str]) -> None:
+    from cdpr_core.__main__ import main
+
+    assert main([str(MISSIONS / "paper_example.json"), "--settle"]) == 0
+    out = capsys.readouterr().out
+    assert "last sharp s" in out and "zvd" in out and "equal_thirds" in out
+    assert main([str(MISSIONS / "paper_example.json")]) == 0
+    assert "lowest mode Hz" in capsys.readouterr().out

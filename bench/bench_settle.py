@@ -232,7 +232,7 @@ def main() -> None:
         modes_hz = " ".join(f"{f:.1f}" for f in freqs) if freqs is not None else "?"
         print(f"max_blur_px {limit:g}; lowest mode at the five stops {modes_hz} Hz\n")
         print(header)
-        print("|" + "---|" * 9)
+        print("|" + "---|" * 8)
         for row in rows:
             print(row)
     print("\nPredicted vs simulated settle where either is over 0.1 s:")

@@ -147,6 +147,15 @@ def settle_times_s(speed_mm_s: Array, decay_per_s: Array, camera: CameraSpec) ->
     return np.where(np.isfinite(blur0), out, np.nan)
 
 
+# Samples further before a stop than this many decay times of its lowest mode add under
+# e^-12 of their share to its residual: they are left out.
+TAIL_DECAYS = 12.0
+# The modes change slowly along a path: computed every 5 ms and held between.
+MODE_STEP_S = 0.005
+# Samples handled at once, to bound memory on the longest plans (2 M samples).
+BLOCK_SAMPLES = 200_000
+
+
 def residual_after_stops(
     robot: RobotConfig,
     t_s: Array,
@@ -167,26 +176,22 @@ def residual_after_stops(
     modes over the whole segment (the single modelled mode a shaper is tuned to).
     """
     stop = modes(robot, position_mm[last_sample])
-    counts = (last_sample - first_sample).astype(np.int64)
-    seg = np.repeat(np.arange(counts.size), counts)
-    starts = np.repeat(np.cumsum(counts) - counts, counts)
-    samples = np.repeat(first_sample + 1, counts) + (np.arange(seg.size) - starts)
     ts = float(t_s[1] - t_s[0]) if t_s.size > 1 else 1.0
-    local = modes(robot, position_mm[samples] if along_path else position_mm[last_sample][seg])
-    shapes = local.shapes  # (n, 2, 2), columns: mode directions, signs as eigh left them
-    sign = np.sign(np.einsum("nij,nij->nj", shapes, stop.shapes[seg]))
-    shapes = shapes * np.where(sign == 0, 1.0, sign)[:, None, :]
-    force = -np.einsum("nij,ni->nj", shapes, accel_mm_s2[samples])  # (n, 2) per mode
-    # phase and decay from each sample to the stop: the sum of the later samples' poles
-    with np.errstate(invalid="ignore"):
-        pole_ts = local.poles * ts
-        after = np.vstack([np.cumsum(pole_ts[::-1], axis=0)[::-1], np.zeros((1, 2))])
-        seg_end = np.cumsum(counts) - 1  # index in ``samples`` of each segment's last one
-        # strictly later samples of the same segment: after[i + 1] - after[end + 1]
-        to_stop = after[1:] - after[seg_end + 1][seg]
-        terms = force * np.exp(to_stop) * ts
+    decay = robot.sway_damping_ratio * stop.omega_rad_s[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tail = np.where(decay > 0, np.ceil(TAIL_DECAYS / (decay * ts)), np.inf)
+    counts = np.minimum(last_sample - first_sample, tail).astype(np.int64)
     c = np.zeros((counts.size, 2), dtype=np.complex128)
-    np.add.at(c, seg, terms)
+    begin = 0
+    while begin < counts.size:  # groups of whole segments, about BLOCK_SAMPLES each
+        total = np.cumsum(counts[begin:])
+        end = begin + max(1, int(np.searchsorted(total, BLOCK_SAMPLES, side="right")))
+        group = slice(begin, end)
+        c[group] = _residual_sums(
+            robot, ts, position_mm, accel_mm_s2, last_sample[group], counts[group],
+            stop.shapes[group], along_path,
+        )  # fmt: skip
+        begin = end
     amplitude = np.abs(c) / stop.damped_omega_rad_s
     return (
         stop.frequency_hz,
@@ -194,6 +199,44 @@ def residual_after_stops(
         stop.omega_rad_s * amplitude,
         robot.sway_damping_ratio * stop.omega_rad_s,
     )
+
+
+def _residual_sums(
+    robot: RobotConfig,
+    ts: float,
+    position_mm: Array,
+    accel_mm_s2: Array,
+    last_sample: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    stop_shapes: Array,
+    along_path: bool,
+) -> NDArray[np.complex128]:
+    """C of each mode of each stop (G, 2) from the last ``counts`` samples of its segment."""
+    seg = np.repeat(np.arange(counts.size), counts)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    samples = np.repeat(last_sample - counts + 1, counts) + (np.arange(seg.size) - starts)
+    step = max(1, round(MODE_STEP_S / ts))
+    if along_path:  # the modes every ``step`` samples (the same grid for every segment)
+        grid, where = np.unique(samples // step * step, return_inverse=True)
+        coarse = modes(robot, position_mm[grid])
+        shapes, poles = coarse.shapes[where], coarse.poles[where]
+    else:
+        held = modes(robot, position_mm[last_sample])
+        shapes, poles = held.shapes[seg], held.poles[seg]
+    # eigh leaves each direction's sign to chance: match the stop's
+    sign = np.sign(np.einsum("nij,nij->nj", shapes, stop_shapes[seg]))
+    shapes = shapes * np.where(sign == 0, 1.0, sign)[:, None, :]
+    force = -np.einsum("nij,ni->nj", shapes, accel_mm_s2[samples])  # (n, 2) per mode
+    # phase and decay from each sample to the stop: the sum of the later samples' poles
+    with np.errstate(invalid="ignore"):
+        pole_ts = poles * ts
+        after = np.vstack([np.cumsum(pole_ts[::-1], axis=0)[::-1], np.zeros((1, 2))])
+        seg_end = np.cumsum(counts) - 1  # index in ``samples`` of each segment's last one
+        # strictly later samples of the same segment: after[i + 1] - after[end + 1]
+        terms = force * np.exp(after[1:] - after[seg_end + 1][seg]) * ts
+    first = np.cumsum(counts) - counts
+    out: NDArray[np.complex128] = np.add.reduceat(terms, first, axis=0)
+    return out
 
 
 def predict_settle(plan: Plan) -> SettlePrediction:

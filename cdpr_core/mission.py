@@ -94,6 +94,7 @@ class ProfileSpec(BaseModel):
                 {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
                 {"kind": "time_optimal"},
                 {"kind": "s_curve", "v_max_mm_s": 200, "a_max_mm_s2": 133.33, "j_max_mm_s3": 500},
+                {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 200, "shaping": "zv"},
             ]
         },
     )

@@ -94,6 +94,7 @@ class ProfileSpec(BaseModel):
                 {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
                 {"kind": "time_optimal"},
                 {"kind": "s_curve", "v_max_mm_s": 200, "a_max_mm_s2": 133.33, "j_max_mm_s3": 500},
+                {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 200, "shaping": "zv"},
             ]
         },
     )
@@ -114,6 +115,12 @@ class ProfileSpec(BaseModel):
     )
     j_max_mm_s3: float | None = Field(
         None, gt=0, le=10_000_000, description="Platform jerk limit, mm/s^3 (s_curve only)"
+    )
+    shaping: Literal["zv", "zvd"] | None = Field(
+        None,
+        description="Input shaping of every segment, tuned to the lowest sway mode at its stop: "
+        "'zv' (half a sway period longer) or 'zvd' (a whole period, robust to a mistuned "
+        "frequency); absent: none (cdpr_core.shaping)",
     )
 
     @model_validator(mode="after")

@@ -23,7 +23,7 @@ from app.camera.capture import render_capture
 from app.camera.render import WallScene
 from app.camera.storage import encode_png, store_png
 from app.errors import WorkerStoppedError
-from app.plans.workers import SupervisedWorker, serve_requests, start_worker
+from app.plans.workers import Send, SupervisedWorker, serve_requests, start_worker
 from cdpr_core import CameraSpec
 
 RENDER_NICENESS = 10  # added to the worker's nice value: a background job
@@ -41,7 +41,7 @@ def _serve(conn: Connection, scene: WallScene, camera: CameraSpec, data_dir: str
     # busy threads the scheduler serves the console first (docs/camera.md, the run bench).
     os.nice(RENDER_NICENESS)
 
-    def answer(request: tuple[NDArray[np.float64], Any, int]) -> tuple[str, Any]:
+    def answer(request: tuple[NDArray[np.float64], Any, int], _send: Send) -> tuple[str, Any]:
         poses, estimate, seed = request
         try:
             image, capture = render_capture(scene, camera, poses, seed, estimate_mm=estimate)

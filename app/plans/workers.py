@@ -42,6 +42,7 @@ import anyio.to_thread
 
 from app.errors import WorkerStoppedError
 from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
+from app.plans.ordering import Progress, order_fastest, throttled
 from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
 
@@ -72,9 +73,13 @@ def _exit_with_parent(parent_pid: int) -> None:
     os._exit(0)
 
 
-def serve_requests(conn: Connection, answer: Callable[[Any], tuple[str, Any]]) -> None:
-    """A worker's loop: a request in, "taken" and then ``answer(request)`` out, until None
-    or the console's end-of-file. Every supervised worker speaks this to ``SupervisedWorker``."""
+Send = Callable[[tuple[str, Any]], None]
+
+
+def serve_requests(conn: Connection, answer: Callable[[Any, Send], tuple[str, Any]]) -> None:
+    """A worker's loop: a request in, "taken", then ``answer(request, send)`` out, until
+    None or the console's end-of-file; ``send`` passes messages on the way ("progress",
+    fraction). Every supervised worker speaks this to ``SupervisedWorker``."""
     while True:
         try:
             request = conn.recv()
@@ -86,7 +91,7 @@ def serve_requests(conn: Connection, answer: Callable[[Any], tuple[str, Any]]) -
             conn.send(("taken", None))  # from here a death is this request's failure
         except (OSError, EOFError):
             return
-        reply = answer(request)
+        reply = answer(request, conn.send)
         try:
             conn.send(reply)
         except (OSError, EOFError):
@@ -96,21 +101,33 @@ def serve_requests(conn: Connection, answer: Callable[[Any], tuple[str, Any]]) -
 
 
 def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The planning worker: (result path, mission, max_samples, hold_s) in, a short reply
-    out. The console names the path, so it knows what to delete."""
+    """The planning worker: (result path, mission, max_samples, hold_s, closed) in,
+    ("progress", fraction) while a fastest order is sought, then a short reply out.
+    ``closed`` None plans as given; True or False orders the defects fastest first (a
+    closed or open route). The console names the path, so it knows what to delete."""
     start_worker()
 
-    def answer(request: tuple[str, Mission, int | None, float]) -> tuple[str, Any]:
-        path, mission, max_samples, hold_s = request
-        return _answer(Path(path), mission, robot, max_samples, hold_s)
+    def answer(request: tuple[str, Mission, int | None, float, bool | None], send: Send) -> Any:
+        path, mission, max_samples, hold_s, closed = request
+        progress = throttled(lambda fraction: send(("progress", fraction)))
+        return _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress)
 
     serve_requests(conn, answer)
 
 
 def _answer(
-    path: Path, mission: Mission, robot: RobotConfig, max_samples: int | None, hold_s: float
+    path: Path,
+    mission: Mission,
+    robot: RobotConfig,
+    max_samples: int | None,
+    hold_s: float,
+    closed: bool | None = None,
+    progress: Progress | None = None,
 ) -> tuple[str, Any]:
+    route = None
     try:
+        if closed is not None:
+            mission, route = order_fastest(mission, robot, closed, progress)
         plan, kind = plan_mission(mission, robot, max_samples=max_samples), "plan"
     except PlanningError as exc:
         if exc.plan is None:
@@ -125,16 +142,17 @@ def _answer(
         return "unsent", f"{exc.strerror or exc} ({path.parent})"
     if hold_s:  # test hook: a window in which the file exists and no reply has gone
         time.sleep(hold_s)
-    return kind, None
+    return kind, route
 
 
 class SupervisedWorker:
     """One worker process and its pipe, (re)started when needed; used by one thread at a time.
 
     ``target(conn, *args)`` runs in the spawned process and answers with ``serve_requests``.
-    ``ask`` sends a request and returns the reply; a worker that dies with the request
-    raises WorkerStoppedError(``stopped_words``), one that died before taking it is
-    replaced and asked again.
+    ``ask`` sends a request and returns the reply (passing "progress" messages on the way
+    to ``progress``); a worker that dies with the request raises
+    WorkerStoppedError(``stopped_words``), one that died before taking it is replaced and
+    asked again.
     """
 
     def __init__(
@@ -147,11 +165,15 @@ class SupervisedWorker:
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
+    def ask(self, request: tuple[Any, ...], progress: Progress | None = None) -> tuple[str, Any]:
         for _ in range(2):
             conn, process = self._running()
             if self._send(conn, request) and self._next(conn, process) == ("taken", None):
                 reply = self._next(conn, process)
+                while reply is not None and reply[0] == "progress":
+                    if progress is not None:
+                        progress(float(reply[1]))
+                    reply = self._next(conn, process)
                 if reply is None:  # it died with the request: this request's failure
                     self.stop(grace_s=0)
                     raise WorkerStoppedError(self._stopped_words)
@@ -183,7 +205,7 @@ class SupervisedWorker:
 
     def _running(self) -> tuple[Connection, BaseProcess]:
         if self.process is not None and not self.process.is_alive():
-            self.stop(grace_s=0)  # died between requests: reaped here, not left a zombie
+            self.stop(grace_s=0)  # died between plans: reaped here, not left a zombie
         if self.process is None or self._conn is None:
             context = multiprocessing.get_context("spawn")
             ours, theirs = context.Pipe()
@@ -221,10 +243,18 @@ class _Worker(SupervisedWorker):
         super().__init__(_serve, (owner.robot,), "cdpr-plan-worker", _STOPPED)
         self._owner = owner
 
-    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
+    def plan(
+        self,
+        mission: Mission,
+        max_samples: int | None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """The plan (and, for ``closed`` not None, the fastest route first), see _serve."""
         path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
-            kind, value = self.ask((str(path), mission, max_samples, self._owner.hold_result_s))
+            request = (str(path), mission, max_samples, self._owner.hold_result_s, closed)
+            kind, value = self.ask(request, progress)
             if kind == "error":
                 raise value
             if kind == "unsent":
@@ -238,7 +268,7 @@ class _Worker(SupervisedWorker):
                 raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
             if kind == "infeasible":
                 raise PlanningError(list(plan.violations), plan)
-            return plan
+            return plan, value
         finally:
             path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
 
@@ -266,11 +296,25 @@ class PlanWorkers:
     def plan(self, mission: Mission, max_samples: int | None = None) -> Plan:
         """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible,
         PlanTooLargeError over ``max_samples``, WorkerStoppedError if the worker died."""
+        return self.plan_ordered(mission, max_samples)[0]
+
+    def plan_ordered(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan``, after ordering the defects fastest when ``closed`` is not None (an open
+        or closed route): the plan of the reordered mission and the route's figures."""
         if self.workers == 0:
-            return plan_mission(mission, self.robot, max_samples=max_samples)
+            route = None
+            if closed is not None:
+                mission, route = order_fastest(mission, self.robot, closed, progress)
+            return plan_mission(mission, self.robot, max_samples=max_samples), route
         worker = self._idle.get()
         try:
-            return worker.plan(mission, max_samples)
+            return worker.plan(mission, max_samples, closed, progress)
         finally:
             self._idle.put(worker)
 
@@ -280,11 +324,22 @@ class PlanWorkers:
         The wait happens on one of this pool's own threads (one per worker; later missions
         queue without a thread), not on the few that run request handlers.
         """
+        return (await self.plan_ordered_async(mission, max_samples))[0]
+
+    async def plan_ordered_async(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan_ordered`` for the event loop (see ``plan_async``)."""
         if self.workers == 0:
             return await anyio.to_thread.run_sync(
-                lambda: plan_mission(mission, self.robot, max_samples=max_samples)
+                lambda: self.plan_ordered(mission, max_samples, closed, progress)
             )
-        return await asyncio.wrap_future(self._waiting().submit(self.plan, mission, max_samples))
+        future = self._waiting().submit(self.plan_ordered, mission, max_samples, closed, progress)
+        return await asyncio.wrap_future(future)
 
     def close(self) -> None:
         """Stop every worker within a few seconds, busy or not, and remove the result files.

@@ -3,7 +3,7 @@
 At each dwell the dispatcher calls ``expose`` at the capture's control cycle (the middle of
 the dwell) and ``observe`` with every later sync of the run. ``observe`` collects, cycle by
 cycle, the simulator's **true** platform positions over the exposure window (the trace's
-``true_position_mm``; a real drive has none, so its winch-encoder position stands in),
+``true_mm``; a real drive has none, so its winch-encoder position stands in),
 ``exposure_ms`` long at the control rate: ``round(exposure_s * rate) + 1`` poses from the
 window's start to its end. The string pots' estimate at the start is kept beside them. A
 full window is queued; nothing else happens in the realtime loop (a few numpy slices a sync
@@ -119,7 +119,7 @@ class CaptureJobs:
         """Add this sync's true poses to the open windows of ``run_id``; queue full ones."""
         if not self._open:
             return
-        true = trace.true_position_mm
+        true = trace.true_mm
         poses = trace.drive_position_mm if true is None else true
         half_cycle_s = 0.5 / trace.telemetry.control_rate_hz
         for exposure in list(self._open):
@@ -141,7 +141,7 @@ class CaptureJobs:
 
     def _submit(self, exposure: _Exposure, trace: DriveTrace | None) -> None:
         self._open.remove(exposure)
-        source = "true" if trace is None or trace.true_position_mm is not None else "encoders"
+        source = "true" if trace is None or trace.true_mm is not None else "encoders"
         if not exposure.chunks:
             self._fail(exposure.run_id, exposure.defect, "the run ended before the exposure began")
             return

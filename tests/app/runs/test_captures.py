@@ -131,7 +131,7 @@ def test_a_capture_while_moving_is_flagged_not_sharp(
     trace = drive.sync(20)
     t = trace.t_s - trace.t_s[0]
     moving = np.column_stack([1000 + 200.0 * t, np.full(t.size, 1000.0)])
-    trace = replace(trace, true_position_mm=moving)
+    trace = replace(trace, true_mm=moving)
     store.create_run(
         _info("r1", dwell_plan), dwell_plan.summary(), dwell_plan.mission.to_json(), []
     )

@@ -1,4 +1,10 @@
-"""Bearer tokens with roles: viewer reads, operator also writes, plans and moves the robot."""
+"""Bearer tokens with roles: viewer reads, operator also writes, plans and moves the robot.
+
+A token may also carry a name (``{"role": "operator", "name": "j.doe"}``): every write the
+console records stores that name, never the token. A token given as a plain role is named
+after its role and its place in the settings ("operator (token 1)"), so old settings keep
+working and their writes can still be told apart.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +12,11 @@ import hmac
 import os
 import secrets
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from app.errors import AppError, ForbiddenError
-from app.settings import Role
+from app.settings import Role, TokenSpec
 
 ROLE_RANK: dict[Role, int] = {"viewer": 0, "operator": 1}
 TOKEN_FILE = "api_token"
@@ -20,38 +27,67 @@ class UnauthorizedError(AppError):
     title = "Unauthorized"
 
 
+@dataclass(frozen=True)
+class Principal:
+    """Who sent a request: the token's role and name (what writes are recorded under)."""
+
+    role: Role
+    name: str
+
+
+def principals(tokens: dict[str, Role | TokenSpec]) -> list[tuple[str, Principal]]:
+    """Each token with its principal; a plain role is named after it and its position."""
+    out = []
+    for index, (token, spec) in enumerate(tokens.items(), start=1):
+        if isinstance(spec, TokenSpec):
+            out.append((token, Principal(spec.role, spec.name)))
+        else:
+            out.append((token, Principal(spec, f"{spec} (token {index})")))
+    return out
+
+
 class TokenRegistry:
     """Checks tokens in constant time. Never logs or returns a token."""
 
-    def __init__(self, tokens: dict[str, Role]) -> None:
+    def __init__(self, tokens: dict[str, Role | TokenSpec]) -> None:
         if not tokens:
             raise ValueError("at least one token is needed")
-        self._tokens = [(t.encode(), role) for t, role in tokens.items()]
+        self._tokens = [(t.encode(), who) for t, who in principals(tokens)]
 
-    def role_of(self, token: str | None) -> Role | None:
+    def principal_of(self, token: str | None) -> Principal | None:
         if not token:
             return None
         candidate = token.encode()
-        found: Role | None = None
-        for known, role in self._tokens:  # look at every token: time does not tell which matched
+        found: Principal | None = None
+        for known, who in self._tokens:  # look at every token: time does not tell which matched
             if hmac.compare_digest(known, candidate):
-                found = role
+                found = who
         return found
 
+    def role_of(self, token: str | None) -> Role | None:
+        who = self.principal_of(token)
+        return None if who is None else who.role
+
     def require(self, token: str | None, role: Role) -> Role:
-        have = self.role_of(token)
-        if have is None:
+        return self.require_principal(token, role).role
+
+    def require_principal(self, token: str | None, role: Role) -> Principal:
+        """The token's principal if it has ``role``; UnauthorizedError or ForbiddenError."""
+        who = self.principal_of(token)
+        if who is None:
             raise UnauthorizedError(
                 "a valid bearer token is required: send 'Authorization: Bearer <token>'"
                 if token is None
                 else "the token is not valid"
             )
-        if ROLE_RANK[have] < ROLE_RANK[role]:
-            raise ForbiddenError(f"this needs the {role} role; the token has the {have} role")
-        return have
+        if ROLE_RANK[who.role] < ROLE_RANK[role]:
+            raise ForbiddenError(f"this needs the {role} role; the token has the {who.role} role")
+        return who
 
 
-def load_or_create_tokens(configured: dict[str, Role], data_dir: Path) -> dict[str, Role]:
+def load_or_create_tokens(
+    configured: dict[str, Role | TokenSpec], data_dir: Path
+) -> dict[str, Role | TokenSpec]:
     """The configured tokens, or one operator token kept in data_dir/api_token (mode 0600).
 
     A new token is printed once, to the terminal of whoever started the service.

@@ -18,6 +18,7 @@ from fastapi import FastAPI
 from app.api import (
     docs,
     drive,
+    findings,
     health,
     missions,
     pages,
@@ -30,6 +31,7 @@ from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
 from app.drive.build import build_drive
+from app.findings.build import build_findings
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
@@ -65,7 +67,7 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
-    return Services(
+    services = Services(
         settings=settings,
         robot=robot,
         tokens=tokens,
@@ -81,6 +83,8 @@ def build_services(settings: Settings) -> Services:
         dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock),
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
     )
+    services.findings = build_findings(settings, services.dispatcher)
+    return services
 
 
 def stop_services(services: Services) -> None:
@@ -91,6 +95,8 @@ def stop_services(services: Services) -> None:
     services.plans.close()
     services.runs.close()
     services.idempotency.close()
+    if services.findings is not None:
+        services.findings.store.close()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -132,7 +138,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     install_problem_handlers(app)
     for router in (
-        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router
+        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
+        findings.router,
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1

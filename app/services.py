@@ -24,3 +24,4 @@ class Services:
     dispatcher: Any = None  # app.runs.dispatcher.Dispatcher
     idempotency: Any = None  # app.idempotency.IdempotencyStore
     scene: Any = None  # app.scene (the viser scene), when enabled
+    findings: Any = None  # app.findings.service.FindingService (also who did what)

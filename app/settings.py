@@ -5,12 +5,31 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 Role = Literal["viewer", "operator"]
 # The shipped examples and the default robot file: the repository's missions/ folder.
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "missions"
+NAME_MAX = 64
+
+
+class TokenSpec(BaseModel):
+    """A token's role and the name every write it makes is recorded under (never the token)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    role: Role = Field(description="'viewer' reads; 'operator' also writes and moves the robot")
+    name: str = Field(min_length=1, max_length=NAME_MAX, description="Who holds it, e.g. 'j.doe'")
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, value: str) -> str:
+        if not value.strip():
+            raise ValueError("must not be blank")
+        if any(not ch.isprintable() for ch in value):
+            raise ValueError("must not contain control characters")
+        return value
 
 
 class Settings(BaseSettings):
@@ -39,10 +58,11 @@ class Settings(BaseSettings):
         description="Robot file (default: missions_dir/robot.json when that exists, else the "
         "shipped missions/robot.json)",
     )
-    api_tokens: dict[str, Role] = Field(
+    api_tokens: dict[str, Role | TokenSpec] = Field(
         default_factory=dict,
-        description='JSON object from token to role, e.g. {"s3cret": "operator"}; empty: one '
-        "operator token is generated into data_dir/api_token",
+        description='JSON object from token to role, e.g. {"s3cret": "operator"}, or to role '
+        'and name, {"s3cret": {"role": "operator", "name": "j.doe"}} (writes are recorded '
+        "under the name); empty: one operator token is generated into data_dir/api_token",
     )
     clock: Literal["realtime", "simulated"] = Field(
         "realtime", description="'simulated' runs the drive as fast as the CPU allows (tests)"

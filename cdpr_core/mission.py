@@ -148,6 +148,13 @@ class Mission(BaseModel):
     robot: RobotConfig | None = Field(
         None, description="The robot this mission was planned for (absent: the installation's)"
     )
+    work_order: str | None = Field(
+        None,
+        min_length=1,
+        max_length=64,
+        description="The maintenance system's order number (SAP PM, Maximo), quoted by the "
+        "runs, findings and reports of this mission",
+    )
 
     @field_validator("schema_version")
     @classmethod
@@ -161,10 +168,10 @@ class Mission(BaseModel):
             raise ValueError(f"version {value} is not a known mission format")
         return value
 
-    @field_validator("name")
+    @field_validator("name", "work_order")
     @classmethod
-    def _printable_name(cls, value: str) -> str:
-        return printable_text(value)
+    def _printable_name(cls, value: str | None) -> str | None:
+        return None if value is None else printable_text(value)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Mission:

@@ -17,7 +17,7 @@ from starlette.datastructures import Headers
 
 from app.api.origin import UNSAFE_METHODS, require_own_origin
 from app.api.throttle import FailureThrottle, throttle_of
-from app.auth import UnauthorizedError
+from app.auth import Principal, UnauthorizedError
 from app.services import Services
 from app.settings import Role
 
@@ -56,7 +56,20 @@ def authenticate(
     *,
     exempt: bool = False,
 ) -> Role:
-    """The token's role, if it has ``role``; a wrong token counts against ``address``.
+    """The token's role, if it has ``role``; a wrong token counts against ``address``."""
+    return authenticate_principal(services, guard, address, token, role, exempt=exempt).role
+
+
+def authenticate_principal(
+    services: Services,
+    guard: FailureThrottle,
+    address: str,
+    token: str | None,
+    role: Role,
+    *,
+    exempt: bool = False,
+) -> Principal:
+    """The token's principal (role and name), if it has ``role``; as ``authenticate``.
 
     A missing token is not a guess (a page before sign-in asks /session): it is refused
     but not counted. ``exempt`` (the emergency stop) skips the wait, not the check.
@@ -64,14 +77,14 @@ def authenticate(
     if not exempt:
         guard.check(address)
     try:
-        have = services.tokens.require(token, role)
+        who = services.tokens.require_principal(token, role)
     except UnauthorizedError:
         if token is not None:
             guard.failed(address)
         raise
-    if have == "operator":
+    if who.role == "operator":
         guard.forget(address)
-    return have
+    return who
 
 
 def check_cookie_origin(method: str, scheme: str, headers: Headers) -> None:
@@ -83,11 +96,11 @@ def check_cookie_origin(method: str, scheme: str, headers: Headers) -> None:
 async def _require(
     request: Request, services: Services, credentials: HTTPAuthorizationCredentials | None,
     role: Role,
-) -> Role:  # fmt: skip
+) -> Principal:  # fmt: skip
     token = credentials.credentials if credentials is not None else request.cookies.get(COOKIE)
     if credentials is None and token is not None:
         check_cookie_origin(request.method, request.url.scheme, request.headers)
-    return authenticate(
+    return authenticate_principal(
         services,
         throttle(request.app.state, services),
         client_address(request.scope.get("client")),
@@ -98,14 +111,29 @@ async def _require(
 
 
 async def require_viewer(request: Request, services: ServicesDep, credentials: Credentials) -> Role:
-    return await _require(request, services, credentials, "viewer")
+    return (await _require(request, services, credentials, "viewer")).role
 
 
 async def require_operator(
     request: Request, services: ServicesDep, credentials: Credentials
 ) -> Role:
+    return (await _require(request, services, credentials, "operator")).role
+
+
+async def viewer_principal(
+    request: Request, services: ServicesDep, credentials: Credentials
+) -> Principal:
+    return await _require(request, services, credentials, "viewer")
+
+
+async def operator_principal(
+    request: Request, services: ServicesDep, credentials: Credentials
+) -> Principal:
     return await _require(request, services, credentials, "operator")
 
 
 Viewer = Annotated[Role, Depends(require_viewer)]
 Operator = Annotated[Role, Depends(require_operator)]
+# Who a request comes from, for the handlers that record it (a write stores the name).
+ViewerWho = Annotated[Principal, Depends(viewer_principal)]
+OperatorWho = Annotated[Principal, Depends(operator_principal)]

@@ -6,7 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter, status
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import OperatorWho, ServicesDep, Viewer, ViewerWho
 from app.api.schemas import FaultIn, Problem
 from app.drive.status_words import drive_status
 
@@ -29,9 +29,10 @@ def _telemetry(services: Any) -> dict[str, Any]:
     summary="Emergency stop: accepted in every state, from any authenticated client",
     responses=ERRORS,
 )
-def emergency_stop(services: ServicesDep, _: Viewer) -> dict[str, Any]:
+def emergency_stop(services: ServicesDep, who: ViewerWho) -> dict[str, Any]:
     # Deliberately open to the viewer role: whoever can see the robot may stop it.
     services.dispatcher.emergency_stop()
+    services.findings.store.record_action(who.name, "estop", "drive")  # after: stop first
     return {"accepted": True, "drive": _telemetry(services)}
 
 
@@ -45,37 +46,42 @@ def drive_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
 @router.post("/drive/enable",
              summary="Power the winches (switch on, enable operation); refused during a run",
              responses=ERRORS)  # fmt: skip
-def enable(services: ServicesDep, _: Operator) -> dict[str, Any]:
+def enable(services: ServicesDep, who: OperatorWho) -> dict[str, Any]:
     services.dispatcher.enable()
+    services.findings.store.record_action(who.name, "drive.enable", "drive")
     return _telemetry(services)
 
 
 @router.post("/drive/disable",
              summary="Remove power (brakes hold); during a run, abort it and disable at rest",
              responses=ERRORS)  # fmt: skip
-def disable(services: ServicesDep, _: Operator) -> dict[str, Any]:
+def disable(services: ServicesDep, who: OperatorWho) -> dict[str, Any]:
     services.dispatcher.disable()
+    services.findings.store.record_action(who.name, "drive.disable", "drive")
     return _telemetry(services)
 
 
 @router.post("/drive/home",
              summary="Set the measured lengths to the home pose's; refused during a run",
              responses=ERRORS)  # fmt: skip
-def home(services: ServicesDep, _: Operator) -> dict[str, Any]:
+def home(services: ServicesDep, who: OperatorWho) -> dict[str, Any]:
     services.dispatcher.home()
+    services.findings.store.record_action(who.name, "drive.home", "drive")
     return _telemetry(services)
 
 
 @router.post("/drive/reset",
              summary="Acknowledge a latched emergency stop, or reset a fault (then enable)",
              responses=ERRORS)  # fmt: skip
-def reset(services: ServicesDep, _: Operator) -> dict[str, Any]:
+def reset(services: ServicesDep, who: OperatorWho) -> dict[str, Any]:
     services.dispatcher.fault_reset()
+    services.findings.store.record_action(who.name, "drive.reset", "drive")
     return _telemetry(services)
 
 
 @router.post("/drive/sim/faults", summary="Inject a fault into the simulated drive",
              responses=ERRORS)  # fmt: skip
-def inject_fault(body: FaultIn, services: ServicesDep, _: Operator) -> dict[str, Any]:
+def inject_fault(body: FaultIn, services: ServicesDep, who: OperatorWho) -> dict[str, Any]:
     services.drive.inject_fault(body.kind)
+    services.findings.store.record_action(who.name, "drive.fault", "drive", {"kind": body.kind})
     return _telemetry(services)

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Header, Path, Response, status
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import OperatorWho, ServicesDep, Viewer
 from app.api.schemas import (
     MISSION_NAME_MAX,
     MISSION_NAME_PATTERN,
@@ -75,10 +75,13 @@ def list_missions(services: ServicesDep, _: Viewer) -> MissionList:
     responses=ERRORS,
 )
 def create_mission(
-    mission: MissionIn, services: ServicesDep, _: Operator, response: Response
+    mission: MissionIn, services: ServicesDep, who: OperatorWho, response: Response
 ) -> MissionOut:
     _checked(mission.name)
     entry = services.missions.create(mission)
+    services.findings.store.record_action(
+        who.name, "mission.create", entry.name, {"version": entry.version}
+    )
     response.headers["Location"] = f"/api/v1/missions/{entry.name}"
     return _out(entry, response)
 
@@ -98,11 +101,15 @@ def replace_mission(
     name: NamePath,
     mission: MissionIn,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     response: Response,
     if_match: Annotated[str | None, Header(description="The version from GET (ETag)")] = None,
 ) -> MissionOut:
-    return _out(services.missions.replace(_checked(name), mission, if_match), response)
+    entry = services.missions.replace(_checked(name), mission, if_match)
+    services.findings.store.record_action(
+        who.name, "mission.replace", entry.name, {"version": entry.version}
+    )
+    return _out(entry, response)
 
 
 @router.delete(
@@ -114,8 +121,9 @@ def replace_mission(
 def delete_mission(
     name: NamePath,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     if_match: Annotated[str | None, Header(description="The version from GET (ETag)")] = None,
 ) -> Response:
     services.missions.delete(_checked(name), if_match)
+    services.findings.store.record_action(who.name, "mission.delete", name)
     return Response(status_code=status.HTTP_204_NO_CONTENT)

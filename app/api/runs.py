@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Query, Response, status
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import OperatorWho, ServicesDep, Viewer
 from app.api.schemas import IDEMPOTENCY_KEY_PATTERN, Problem, RunCreate, RunList, RunOut
 from app.idempotency import IdempotencyStore
 from app.runs.store import TELEMETRY_PAGE_DEFAULT, TELEMETRY_PAGE_MAX
@@ -30,7 +30,7 @@ def _out(run: Any) -> RunOut:
 def create_run(
     body: RunCreate,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     response: Response,
     idempotency_key: Annotated[
         str | None,
@@ -43,7 +43,9 @@ def create_run(
     ] = None,
 ) -> RunOut:
     store: IdempotencyStore = services.idempotency
-    fingerprint = f"{body.plan_id}|{body.move_to_start}"
+    fingerprint = f"{body.plan_id}|{body.move_to_start}" + (
+        f"|{body.work_order}" if body.work_order is not None else ""
+    )
     with store.lock:
         if idempotency_key is not None:
             key = store.check_key(idempotency_key)
@@ -54,6 +56,14 @@ def create_run(
                 return _out(services.dispatcher.get_run(existing))
         plan = services.plans.get(body.plan_id)
         run = services.dispatcher.dispatch(plan, move_to_start=body.move_to_start)
+        work_order = body.work_order or plan.mission.work_order
+        services.findings.store.record_run(run.run_id, who.name, work_order)
+        services.findings.store.record_action(
+            who.name,
+            "run.dispatch",
+            run.run_id,
+            {"plan_id": plan.plan_id, "work_order": work_order},
+        )
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
     response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
@@ -78,21 +88,27 @@ def get_run(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> RunOut:
 
 @router.post("/{run_id}/pause", response_model=RunOut, summary="Decelerate along the path and hold",
              responses=ERRORS)  # fmt: skip
-def pause_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.pause(run_id))
+def pause_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.pause(run_id)
+    services.findings.store.record_action(who.name, "run.pause", run_id)
+    return _out(run)
 
 
 @router.post("/{run_id}/resume", response_model=RunOut, summary="Continue a paused run",
              responses=ERRORS)  # fmt: skip
-def resume_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.resume(run_id))
+def resume_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.resume(run_id)
+    services.findings.store.record_action(who.name, "run.resume", run_id)
+    return _out(run)
 
 
 @router.post("/{run_id}/abort", response_model=RunOut,
              summary="Stop along the path at the maximum deceleration and disable the drive",
              responses=ERRORS)  # fmt: skip
-def abort_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.abort(run_id))
+def abort_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.abort(run_id)
+    services.findings.store.record_action(who.name, "run.abort", run_id)
+    return _out(run)
 
 
 @router.get("/{run_id}/events", summary="State changes, faults and captures, in order",
@@ -105,7 +121,8 @@ def run_events(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str,
             summary="Inspection report: per defect the target, reached position, error, time",
             responses=ERRORS)  # fmt: skip
 def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
-    report: dict[str, Any] = services.dispatcher.report(run_id)
+    # With the wall place, the finding, who ran it and the work order (app/findings).
+    report: dict[str, Any] = services.findings.report(run_id)
     return report
 
 

@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from app.drive import FaultKind
+from app.findings.vocabulary import WORK_ORDER_MAX, work_order_text
 from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
 from cdpr_core import Mission
 
@@ -238,6 +239,17 @@ class RunCreate(BaseModel):
         description="Plan, check and run an approach from the current position first; "
         "false refuses when the platform is not at the mission's start",
     )
+    work_order: str | None = Field(
+        None,
+        max_length=WORK_ORDER_MAX,
+        description="The CMMS or MES order number (at most 64 printable characters); "
+        "absent: the mission's own work_order, if it has one",
+    )
+
+    @field_validator("work_order")
+    @classmethod
+    def _printable_work_order(cls, value: str | None) -> str | None:
+        return None if value is None else work_order_text(value)
 
 
 class FaultIn(BaseModel):

@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck unit browser bench clean
+.PHONY: run test lint typecheck unit browser pdftools bench clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) on PATH"; exit 1; }
@@ -28,7 +28,12 @@ typecheck: $(STAMP)
 browser:
 	@command -v chromium >/dev/null || { apt-get update -qq && apt-get install -y -qq chromium; }
 
-unit: $(STAMP) browser
+# The PDF report's tests render it with poppler (pdftoppm, pdftotext); its text is DejaVu.
+pdftools:
+	@command -v pdftoppm >/dev/null && [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || \
+	  { apt-get update -qq && apt-get install -y -qq poppler-utils fonts-dejavu-core; }
+
+unit: $(STAMP) browser pdftools
 	$(BIN)/python -m pytest
 
 test: lint typecheck unit

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sqlite3
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,7 @@ CREATE TABLE IF NOT EXISTS findings (
     across_mm REAL,
     elevation_mm REAL,
     elevation_band INTEGER,
+    latest INTEGER NOT NULL DEFAULT 1,
     inspected_at TEXT NOT NULL,
     capture_url TEXT,
     created_at TEXT NOT NULL,
@@ -58,7 +60,12 @@ CREATE TABLE IF NOT EXISTS findings (
 );
 CREATE INDEX IF NOT EXISTS findings_by_time ON findings (inspected_at);
 CREATE INDEX IF NOT EXISTS findings_by_place ON findings (wall, tube, elevation_mm);
+CREATE INDEX IF NOT EXISTS findings_by_wall ON findings (wall, inspected_at);
+CREATE INDEX IF NOT EXISTS findings_by_kind ON findings (kind, inspected_at);
+CREATE INDEX IF NOT EXISTS findings_by_severity ON findings (severity, inspected_at);
 CREATE INDEX IF NOT EXISTS findings_by_work_order ON findings (work_order, inspected_at);
+CREATE INDEX IF NOT EXISTS findings_latest ON findings (latest, wall, tube, inspected_at);
+CREATE INDEX IF NOT EXISTS findings_at_place ON findings (wall, tube, elevation_band, inspected_at);
 CREATE TABLE IF NOT EXISTS finding_audit (
     audit_id INTEGER PRIMARY KEY AUTOINCREMENT,
     run_id TEXT NOT NULL,
@@ -249,11 +256,12 @@ class FindingStore:
                 "updated_by": who,
             }
             new["etag"] = etag_of(new)
-            columns = [*_COLUMNS, "elevation_band"]
+            latest = _flag_latest(db, new)
+            columns = [*_COLUMNS, "elevation_band", "latest"]
             db.execute(
                 f"INSERT OR REPLACE INTO findings ({', '.join(columns)}) "
                 f"VALUES ({', '.join('?' * len(columns))})",
-                [new[c] for c in _COLUMNS] + [_band(new["elevation_mm"])],
+                [new[c] for c in _COLUMNS] + [_band(new["elevation_mm"]), latest],
             )
             db.execute(
                 "INSERT INTO finding_audit (run_id, waypoint, at, who, old, new) "
@@ -295,7 +303,14 @@ class FindingStore:
         where.check()
         clause, params = where.where()
         columns = ", ".join(_COLUMNS)
-        if where.latest_per_place:
+        if where.latest_per_place and where.since is None and where.until is None:
+            # The newest finding of each place is flagged when written: no window needed.
+            clause = (clause + " AND" if clause else " WHERE") + " latest = 1"
+            query = (
+                f"SELECT {columns} FROM findings{clause} "
+                "ORDER BY inspected_at DESC, rowid DESC LIMIT ? OFFSET ?"
+            )
+        elif where.latest_per_place:  # the newest of each place within the dates asked
             query = (
                 f"SELECT {columns} FROM (SELECT {columns}, ROW_NUMBER() OVER (PARTITION BY "
                 "wall, tube, elevation_band ORDER BY inspected_at DESC, rowid DESC) AS nth, "
@@ -333,6 +348,11 @@ class FindingStore:
                 f"INSERT INTO findings ({', '.join(columns)}) "
                 f"VALUES ({', '.join('?' * len(columns))})",
                 [[f[c] for c in _COLUMNS] + [_band(f["elevation_mm"])] for f in findings],
+            )
+            db.execute(
+                "UPDATE findings SET latest = (inspected_at = (SELECT MAX(g.inspected_at) "
+                "FROM findings g WHERE g.wall = findings.wall AND g.tube = findings.tube AND "
+                "g.elevation_band = findings.elevation_band)) WHERE wall IS NOT NULL"
             )
             db.execute("ANALYZE")
 
@@ -372,6 +392,20 @@ class FindingStore:
                 (limit, offset),
             ).fetchall()
         return [{**dict(row), "data": json.loads(row["data"])} for row in rows]
+
+
+def _flag_latest(db: sqlite3.Connection, new: dict[str, Any]) -> int:
+    """1 when ``new`` is the newest finding at its place (its elders then lose the flag)."""
+    if new["wall"] is None or new["tube"] is None or new["elevation_mm"] is None:
+        return 1
+    place = (new["wall"], new["tube"], _band(new["elevation_mm"]), new["run_id"], new["waypoint"])
+    others = "wall = ? AND tube = ? AND elevation_band = ? AND NOT (run_id = ? AND waypoint = ?)"
+    newest = db.execute(f"SELECT MAX(inspected_at) FROM findings WHERE {others}", place)
+    newest_at = newest.fetchone()[0]
+    if newest_at is not None and newest_at > new["inspected_at"]:
+        return 0
+    db.execute(f"UPDATE findings SET latest = 0 WHERE latest = 1 AND {others}", place)
+    return 1
 
 
 def _value_json(finding: dict[str, Any]) -> str:

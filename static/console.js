@@ -355,6 +355,7 @@ async function showReport(runId, loud) {
     const report = await api(`/api/v1/runs/${encodeURIComponent(runId)}/report`);
     box.classList.remove("muted");
     box.replaceChildren(reportView(report));
+    if (window.findings) window.findings.showFor(report, box); // static/findings.js
   } catch (error) {
     if (loud) handle(error);
   }

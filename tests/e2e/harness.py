@@ -128,8 +128,11 @@ def acknowledged(console: Console) -> bool:
 
 
 @contextmanager
-def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console]:
-    """The real app (create_app) under uvicorn in a subprocess, on temporary folders."""
+def running_console(
+    workdir: Path, clock: str = "simulated", *, scene: bool = True
+) -> Iterator[Console]:
+    """The real app (create_app) under uvicorn in a subprocess, on temporary folders
+    (``scene=False``: without the 3D scene, for tests of the page alone)."""
     missions = workdir / "missions"
     data = workdir / "data"
     missions.mkdir(parents=True, exist_ok=True)
@@ -146,7 +149,7 @@ def running_console(workdir: Path, clock: str = "simulated") -> Iterator[Console
         "CDPR_HOST": "127.0.0.1",
         "CDPR_PORT": str(port),
         "CDPR_VISER_PORT": "0",
-        "CDPR_ENABLE_SCENE": "true",
+        "CDPR_ENABLE_SCENE": "true" if scene else "false",
         "PYTHONUNBUFFERED": "1",
     }
     log_path = workdir / "console.log"

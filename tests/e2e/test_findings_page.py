@@ -1,0 +1,115 @@
+"""The page's findings (issue 14): the operator sets a finding beside the report and sees
+its mark on the wall map; a click on the mark lists the place's history. Real console
+under uvicorn, real Chromium, without the 3D scene (only the page is looked at)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.e2e.harness import (
+    OPERATOR_TOKEN,
+    Console,
+    SceneClient,
+    ensure_chromium,
+    launch_client,
+    running_console,
+    wait_for,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+SCREENSHOT = ROOT / "docs" / "screenshots" / "15_findings_wall_map.png"
+MISSION = {
+    "name": "rear_wall_tubes_80s",
+    "work_order": "WO-2026-0815",
+    "waypoints": [
+        {"x_mm": 1000, "y_mm": 1000},
+        {"x_mm": 1400, "y_mm": 900, "dwell_s": 0.3, "label": "tube 84 pit cluster"},
+        {"x_mm": 900, "y_mm": 700, "dwell_s": 0.3, "label": "tube 78 weld"},
+    ],
+    "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
+}
+
+
+@pytest.fixture(scope="module")
+def console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
+    ensure_chromium()
+    with running_console(tmp_path_factory.mktemp("findings"), scene=False) as running:
+        yield running
+
+
+def _finished_run(console: Console) -> str:
+    plan = console.api("POST", "/api/v1/plans", {"mission": MISSION})
+    console.api("POST", "/api/v1/drive/enable")
+    console.api("POST", "/api/v1/drive/home")
+    run = console.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"]})
+    run_id: str = run["run_id"]
+
+    def ended() -> bool:
+        got = console.api("GET", f"/api/v1/runs/{run_id}")
+        return got["state"] == "completed" and not got["stopping"]
+
+    wait_for("the run to complete", ended)
+    return run_id
+
+
+def _history_shown(page: Any) -> bool:
+    page.locator(".wall-map .finding-mark").first.click()
+    page.wait_for_timeout(500)
+    return bool(page.locator("#place-history .trend-card").count())
+
+
+def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
+    console: Console, playwright: Any, tmp_path: Path
+) -> None:
+    run_id = _finished_run(console)
+    client = SceneClient(console, launch_client(playwright, tmp_path / "operator"), OPERATOR_TOKEN)
+    try:
+        page = client.page
+        page.locator("#session", has_text="operator").wait_for()
+        page.locator(f"#runs tr[data-run-id='{run_id}']").click()
+        editor = page.locator("#finding-editor")
+        editor.locator("h3", has_text="tube 84 pit cluster").wait_for()
+        assert "no image" in editor.inner_text()  # no camera image in this build yet
+        editor.locator("select[name=kind]").select_option("pitting")
+        editor.locator("select[name=severity]").select_option("repair_now")
+        editor.locator("textarea[name=note]").fill("Pits up to 2 mm on the crown, <b>deep</b>")
+        editor.locator("input[name=measured_size_mm]").fill("2")
+        editor.locator("button[type=submit]").click()
+        page.locator("#message", has_text="Finding saved").wait_for()
+
+        stored = console.api("GET", f"/api/v1/runs/{run_id}/defects/1/finding")
+        assert (stored["kind"], stored["severity"]) == ("pitting", "repair_now")
+        assert stored["updated_by"] == "operator (token 1)"
+        assert stored["work_order"] == "WO-2026-0815"
+
+        tube = stored["tube"]
+        mark = page.locator(
+            f".wall-map .finding-mark[data-severity='repair_now'][data-tube='{tube}']"
+        )
+        mark.wait_for()
+        assert mark.get_attribute("fill") == "#c62828"
+        assert page.locator(".legend").inner_text().count("repair") == 2
+        mark.click()
+        history = page.locator("#place-history .trend-card")
+        history.first.wait_for()
+        assert history.count() == 1
+        assert "<b>deep</b>" in page.locator("#place-history").inner_text()  # text, not markup
+
+        # A change goes with the ETag the page holds: a second save is a change, not a 412.
+        editor.locator("select[name=severity]").select_option("repair_next_outage")
+        editor.locator("button[type=submit]").click()
+        page.locator(".wall-map circle.finding-mark[data-severity='repair_next_outage']").wait_for()
+        history = console.api("GET", f"/api/v1/runs/{run_id}/defects/1/finding/history")
+        assert len(history["changes"]) == 2
+
+        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+        page.set_viewport_size({"width": 1280, "height": 1500})  # the whole side column
+        wait_for("the place's history again (the map was redrawn on save)",
+                 lambda: _history_shown(page))  # fmt: skip
+        page.locator("aside").screenshot(path=str(SCREENSHOT))
+    finally:
+        client.close()

@@ -22,6 +22,10 @@ window.findings = (() => {
   const SVG = "http://www.w3.org/2000/svg";
   const CAPTURED = new Set(["captured", "no position"]);
   let shown = null; // { report, waypoint }
+  // What is typed but not saved, by "run:waypoint": the page rebuilds the report when the
+  // run list says so, and a rebuild must never eat an inspector's note.
+  const drafts = new Map();
+  let lastPlace = null; // the wall map's clicked place: shown again when the map is redrawn
 
   const q = (params) => new URLSearchParams(params).toString();
   const svg = (tag, attrs = {}) => {
@@ -62,11 +66,22 @@ window.findings = (() => {
     }
     box.append(links);
     const captured = (report.defects || []).filter((d) => CAPTURED.has(d.status));
-    const editor = el("div", null, "finding-editor");
-    editor.id = "finding-editor";
+    const same = shown && shown.report.run.run_id === runId;
+    const keep = same ? shown.waypoint : null;
+    const before = same && shown.editor ? shown.editor : null;
+    shown = { report, waypoint: keep ?? (captured[0] ? captured[0].waypoint : null), editor: null };
+    // The page rebuilds the report when the run list says so: the editor being typed in
+    // stays the same element (focus, caret and text kept) unless its finding changed.
+    const d = (report.defects || []).find((x) => x.waypoint === shown.waypoint);
+    const etag = d && d.finding ? d.finding.etag : null;
+    let editor = before && before.dataset.key === `${runId}:${shown.waypoint}:${etag}` ? before : null;
+    const redraw = editor === null;
+    if (redraw) {
+      editor = el("div", null, "finding-editor");
+      editor.id = "finding-editor";
+    }
     box.append(editor);
-    const keep = shown && shown.report.run.run_id === runId ? shown.waypoint : null;
-    shown = { report, waypoint: keep ?? (captured[0] ? captured[0].waypoint : null) };
+    shown.editor = editor;
     // A row of the report table chooses its defect (rows follow report.defects).
     box.querySelectorAll(".report-table tbody tr").forEach((row, i) => {
       const d = (report.defects || [])[i];
@@ -74,44 +89,46 @@ window.findings = (() => {
       row.classList.add("pickable");
       row.addEventListener("click", () => { shown.waypoint = d.waypoint; drawEditor(); });
     });
-    drawEditor();
+    if (redraw) drawEditor();
+    else markPicked();
     showMap(report);
   }
 
   function drawEditor() {
-    const editor = document.getElementById("finding-editor");
-    if (!editor || !shown) return;
+    const editor = shown && shown.editor;
+    if (!editor) return;
     const { report } = shown;
     const d = (report.defects || []).find((x) => x.waypoint === shown.waypoint);
     if (!d) {
       editor.replaceChildren(el("p", "No defect was captured on this run: nothing to record a finding on.", "muted"));
       return;
     }
-    document.querySelectorAll(".report-table tbody tr").forEach((row, i) => {
-      row.classList.toggle("picked", (report.defects[i] || {}).waypoint === d.waypoint);
-    });
+    markPicked();
     const capture = d.capture || null;
+    const key = `${report.run.run_id}:${d.waypoint}`;
+    editor.dataset.key = `${key}:${d.finding ? d.finding.etag : null}`;
+    const draft = drafts.get(key) || {};
     const head = el("h3", `Finding at waypoint ${d.waypoint + 1}: ${d.label}`);
     const where = el("p", `${place(d)} · ${d.status}` + (capture ? ` · ${capture.sharp ? "sharp" : "blurred"}` : ""), "muted");
     const image = picture(capture && capture.image_present ? capture.url : null, "enlarged",
       capture ? "no image (the capture has none)" : "no image");
 
     const form = el("form", null, "finding-form");
-    const kind = select("kind", KINDS, d.finding ? d.finding.kind : "");
-    const severity = select("severity", SEVERITIES, d.finding ? d.finding.severity : "");
+    const kind = select("kind", KINDS, draft.kind ?? (d.finding ? d.finding.kind : ""));
+    const severity = select("severity", SEVERITIES, draft.severity ?? (d.finding ? d.finding.severity : ""));
     const note = el("textarea");
     note.name = "note";
     note.maxLength = NOTE_MAX;
     note.rows = 4;
     note.placeholder = "What was seen (plain text)";
-    note.value = d.finding ? d.finding.note : "";
+    note.value = draft.note ?? (d.finding ? d.finding.note : "");
     const size = el("input");
     size.type = "number";
     size.name = "measured_size_mm";
     size.min = "0";
     size.step = "0.1";
     size.placeholder = "size, mm (optional)";
-    size.value = d.finding && d.finding.measured_size_mm !== null ? d.finding.measured_size_mm : "";
+    size.value = draft.size ?? (d.finding && d.finding.measured_size_mm !== null ? d.finding.measured_size_mm : "");
     const save = el("button", d.finding ? "Save change" : "Save finding");
     save.type = "submit";
     const status = el("p", d.finding ? `by ${d.finding.updated_by}, ${when(d.finding.updated_at)}` : "no finding yet", "muted finding-status");
@@ -120,6 +137,9 @@ window.findings = (() => {
       form.querySelectorAll("select, textarea, input, button").forEach((c) => { c.disabled = true; });
       status.textContent = "Viewers read findings; an operator records them.";
     }
+    const remember = () => drafts.set(key, { kind: kind.value, severity: severity.value, note: note.value, size: size.value });
+    form.addEventListener("input", remember);
+    form.addEventListener("change", remember);
     form.addEventListener("submit", (event) => {
       event.preventDefault();
       saveFinding(d, { kind: kind.value, severity: severity.value, note: note.value,
@@ -139,6 +159,12 @@ window.findings = (() => {
     const side = el("div", null, "finding-side");
     side.append(image, previous);
     editor.replaceChildren(head, where, side, form);
+  }
+
+  function markPicked() {
+    document.querySelectorAll(".report-table tbody tr").forEach((row, i) => {
+      row.classList.toggle("picked", (shown.report.defects[i] || {}).waypoint === shown.waypoint);
+    });
   }
 
   function select(name, words, value) {
@@ -172,6 +198,10 @@ window.findings = (() => {
       const saved = await api(`/api/v1/runs/${encodeURIComponent(runId)}/defects/${d.waypoint}/finding`,
         { method: "PUT", headers, body: JSON.stringify(body) });
       d.finding = saved;
+      // The report may have been rebuilt meanwhile: its entry takes the new ETag too.
+      const current = (shown.report.defects || []).find((x) => x.waypoint === d.waypoint);
+      if (current) current.finding = saved;
+      drafts.delete(`${runId}:${d.waypoint}`);
       status.textContent = `saved by ${saved.updated_by}, ${when(saved.updated_at)}`;
       say(`Finding saved: waypoint ${d.waypoint + 1}, ${findingWords(saved)}.`, false, "finding");
       drawEditor();
@@ -213,6 +243,7 @@ window.findings = (() => {
     const history = el("div", "Click a mark to see that place's findings across outages.", "place-history muted");
     history.id = "place-history";
     section.replaceChildren(title, drawMap(wall, page.findings, report, history), legend(), history);
+    if (lastPlace && lastPlace.wall === wall) showPlace(lastPlace, history);
   }
 
   function drawMap(wall, found, report, history) {
@@ -275,6 +306,7 @@ window.findings = (() => {
   }
 
   async function showPlace(f, history) {
+    lastPlace = f;
     const params = { wall: f.wall, tube_min: f.tube, tube_max: f.tube, limit: "50",
       elevation_min_mm: f.elevation_mm - 100, elevation_max_mm: f.elevation_mm + 100 };
     try {

@@ -57,7 +57,7 @@ def _finished_run(console: Console) -> str:
 
 
 def _history_shown(page: Any) -> bool:
-    page.locator(".wall-map .finding-mark").first.click()
+    page.locator(".wall-map .finding-mark[data-severity='repair_next_outage']").click()
     page.wait_for_timeout(500)
     return bool(page.locator("#place-history .trend-card").count())
 
@@ -65,6 +65,11 @@ def _history_shown(page: Any) -> bool:
 def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
     console: Console, playwright: Any, tmp_path: Path
 ) -> None:
+    # The last outage: found by an operator over REST, the place's earlier finding.
+    earlier = _finished_run(console)
+    for waypoint, kind, severity in ((1, "pitting", "monitor"), (2, "weld_defect", "acceptable")):
+        console.api("PUT", f"/api/v1/runs/{earlier}/defects/{waypoint}/finding",
+                    {"kind": kind, "severity": severity, "note": "first seen"})  # fmt: skip
     run_id = _finished_run(console)
     client = SceneClient(console, launch_client(playwright, tmp_path / "operator"), OPERATOR_TOKEN)
     try:
@@ -74,12 +79,17 @@ def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
         editor = page.locator("#finding-editor")
         editor.locator("h3", has_text="tube 84 pit cluster").wait_for()
         assert "no image" in editor.inner_text()  # no camera image in this build yet
+        previous = editor.locator(".previous")
+        assert (
+            "pitting · monitor" in previous.inner_text() and "first seen" in previous.inner_text()
+        )
+        page.locator(".wall-map .finding-mark[data-severity='acceptable']").wait_for()
         editor.locator("select[name=kind]").select_option("pitting")
         editor.locator("select[name=severity]").select_option("repair_now")
         editor.locator("textarea[name=note]").fill("Pits up to 2 mm on the crown, <b>deep</b>")
         editor.locator("input[name=measured_size_mm]").fill("2")
         editor.locator("button[type=submit]").click()
-        page.locator("#message", has_text="Finding saved").wait_for()
+        editor.locator("button[type=submit]", has_text="Save change").wait_for()  # it exists
 
         stored = console.api("GET", f"/api/v1/runs/{run_id}/defects/1/finding")
         assert (stored["kind"], stored["severity"]) == ("pitting", "repair_now")
@@ -96,7 +106,10 @@ def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
         mark.click()
         history = page.locator("#place-history .trend-card")
         history.first.wait_for()
-        assert history.count() == 1
+        assert history.count() == 2  # the last outage's, then this one's: left to right
+        assert (
+            "monitor" in history.nth(0).inner_text() and "repair now" in history.nth(1).inner_text()
+        )
         assert "<b>deep</b>" in page.locator("#place-history").inner_text()  # text, not markup
 
         # A change goes with the ETag the page holds: a second save is a change, not a 412.
@@ -107,7 +120,7 @@ def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
         assert len(history["changes"]) == 2
 
         SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        page.set_viewport_size({"width": 1280, "height": 1500})  # the whole side column
+        page.set_viewport_size({"width": 1280, "height": 1750})  # the whole side column
         wait_for("the place's history again (the map was redrawn on save)",
                  lambda: _history_shown(page))  # fmt: skip
         page.locator("aside").screenshot(path=str(SCREENSHOT))

@@ -49,7 +49,7 @@ NOT_IN_SCHEMA = {
     ("WEBSOCKET", "/api/v1/telemetry"): "viewer",
     ("WEBSOCKET", "/scene"): "operator",
 }
-EXAMPLE_PARAMS = {"name": "paper_example", "plan_id": "0" * 32, "run_id": "0" * 32}
+EXAMPLE_PARAMS = {"name": "paper_example", "plan_id": "0" * 32, "run_id": "0" * 32, "waypoint": "1"}
 HEADERS = {
     "x-content-type-options": "nosniff",
     "referrer-policy": "no-referrer",

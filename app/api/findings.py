@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
 from datetime import date, timedelta
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Response
+from pydantic import BeforeValidator
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer
 from app.api.schemas import Problem
@@ -23,6 +25,17 @@ WaypointPath = Annotated[
     int, Path(ge=0, le=1_000_000, description="The waypoint's index, as in the report")
 ]
 EXPORT_ROWS_MAX = 100_000
+_DAY = re.compile(r"\d{4}-\d{2}-\d{2}")
+
+
+def _iso_day(value: Any) -> Any:
+    """Only a calendar day, YYYY-MM-DD (pydantic alone also takes '0' as a Unix time)."""
+    if isinstance(value, str) and not _DAY.fullmatch(value):
+        raise ValueError("must be a day as YYYY-MM-DD (UTC)")
+    return value
+
+
+Day = Annotated[date, BeforeValidator(_iso_day)]
 
 
 def _with_etag(finding: dict[str, Any], response: Response) -> FindingOut:
@@ -47,7 +60,8 @@ def put_finding(
         str | None, Header(max_length=100, description="The finding's ETag (later writes)")
     ] = None,
     if_none_match: Annotated[
-        str | None, Header(max_length=10, description="'*': only if there is none yet")
+        str | None,
+        Header(max_length=200, description="'*': only if there is none yet (or ETags)"),
     ] = None,
 ) -> FindingOut:
     finding, created = services.findings.put(
@@ -102,8 +116,8 @@ def finding_filter(
     ] = None,
     kind: Annotated[list[Kind] | None, Query(description="Any of these kinds")] = None,
     severity: Annotated[list[Severity] | None, Query(description="Any of these")] = None,
-    since: Annotated[date | None, Query(description="Inspected on or after this day (UTC)")] = None,
-    until: Annotated[date | None, Query(description="Inspected on or before this day")] = None,
+    since: Annotated[Day | None, Query(description="Inspected on or after this day (UTC)")] = None,
+    until: Annotated[Day | None, Query(description="Inspected on or before this day")] = None,
     work_order: Annotated[
         str | None, Query(min_length=1, max_length=WORK_ORDER_MAX, description="Work order")
     ] = None,

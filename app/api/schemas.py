@@ -9,7 +9,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from app.drive import FaultKind
-from app.findings.vocabulary import WORK_ORDER_MAX, work_order_text
+from app.findings.vocabulary import WORK_ORDER_MAX, WORK_ORDER_PATTERN, work_order_text
 from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
 from cdpr_core import Mission
 
@@ -244,6 +244,7 @@ class RunCreate(BaseModel):
         max_length=WORK_ORDER_MAX,
         description="The CMMS or MES order number (at most 64 printable characters); "
         "absent: the mission's own work_order, if it has one",
+        json_schema_extra={"pattern": WORK_ORDER_PATTERN},  # checked by the validator below
     )
 
     @field_validator("work_order")

@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from app.findings.vocabulary import (
     MEASURED_SIZE_MAX_MM,
     NOTE_MAX,
+    NOTE_PATTERN,
     Kind,
     Severity,
     plain_note,
@@ -35,6 +36,7 @@ class FindingIn(BaseModel):
     note: str = Field(
         "",
         max_length=NOTE_MAX,
+        json_schema_extra={"pattern": NOTE_PATTERN},  # checked by _plain, with words
         description=f"Plain text, at most {NOTE_MAX} "
         "characters (line breaks and tabs allowed, no other control characters)",
     )

@@ -128,6 +128,13 @@ _COLUMNS = (
 PAGE_MAX = 500
 
 
+class InvertedRangeError(AppError):
+    """A filter whose lower bound is above its upper one (JSON Schema cannot say this)."""
+
+    status = 422
+    title = "Inverted range"
+
+
 @dataclass(frozen=True)
 class FindingFilter:
     """What ``GET /findings`` narrows by; every bound is inclusive, None means any."""
@@ -154,10 +161,8 @@ class FindingFilter:
         ):
             if low is not None and high is not None and low > high:  # type: ignore[operator]
                 words = f"{lo_name} ({low}) is after {hi_name} ({high}): the range is inverted"
-                raise AppError(
-                    words,
-                    status_override=422,
-                    errors=[{"field": name, "reason": words} for name in (lo_name, hi_name)],
+                raise InvertedRangeError(
+                    words, errors=[{"field": name, "reason": words} for name in (lo_name, hi_name)]
                 )
 
     def where(self) -> tuple[str, list[Any]]:
@@ -426,13 +431,11 @@ def _check_preconditions(
                 f"{where} has no finding yet, so If-Match {if_match} cannot match: send the "
                 "first finding with 'If-None-Match: *' or without a precondition"
             )
-        if if_none_match not in (None, "*"):
-            words = "If-None-Match takes only '*' here (create when there is none)"
-            raise AppError(
-                words, status_override=422, errors=[{"field": "If-None-Match", "reason": words}]
-            )
-        return
-    if if_none_match is not None:
+        return  # If-None-Match: * (or any list of ETags) holds: there is none
+    # RFC 9110: If-None-Match fails when there is a current one ('*') or it is listed.
+    if if_none_match is not None and (
+        if_none_match.strip() == "*" or old["etag"] in _etags(if_none_match)
+    ):
         raise PreconditionError(
             f'{where} already has a finding (ETag "{old["etag"]}", by {old["updated_by"]} '
             f"at {old['updated_at']}): change it with If-Match and that ETag"
@@ -443,9 +446,14 @@ def _check_preconditions(
             "nobody's change is lost",
             status_override=428,
         )
-    if if_match.strip().strip('"').removeprefix('W/"') != old["etag"]:
+    if old["etag"] not in _etags(if_match):  # "*" is not enough: the ETag itself
         raise PreconditionError(
             f"{where} was changed by {old['updated_by']} at {old['updated_at']} (ETag "
             f'"{old["etag"]}"), after the version you sent ({if_match}): GET it, then send '
             "your change again"
         )
+
+
+def _etags(header: str) -> set[str]:
+    """The entity tags of an If-Match or If-None-Match list ('"a", W/"b"'), unquoted."""
+    return {tag.strip().removeprefix("W/").strip('"') for tag in header.split(",")}

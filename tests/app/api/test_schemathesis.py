@@ -45,7 +45,10 @@ VALID_BUT_REFUSED = ["2xx", "401", "403", "404", "409", "412", "428", "429"]
 # profile kind needs, the robot's geometry) and missions can be infeasible; JSON Schema
 # can say neither, so a valid-looking mission may get 422, checked by rule_refusals_only.
 TAKE_A_MISSION = ["POST /api/v1/missions", "PUT /api/v1/missions/{name}", "POST /api/v1/plans"]
+# Filters with ranges: a lower bound above the upper one is refused (422, "Inverted range").
+TAKE_A_RANGE = ["GET /api/v1/findings", "GET /api/v1/findings.csv"]
 RULE_TITLES = {
+    "Inverted range",
     "Mission is infeasible",
     "Impossible cable lengths",
     "Rejected by the planner",
@@ -84,7 +87,7 @@ CONFIG = schemathesis.Config.from_dict(
         "checks": {"positive_data_acceptance": {"expected-statuses": VALID_BUT_REFUSED}},
         "operations": [
             {
-                "include-name": TAKE_A_MISSION,
+                "include-name": TAKE_A_MISSION + TAKE_A_RANGE,
                 "checks": {
                     "positive_data_acceptance": {"expected-statuses": [*VALID_BUT_REFUSED, "422"]}
                 },
@@ -122,7 +125,7 @@ def rule_refusals_only(
     state: a model validator (pydantic's 'Value error, ...') or the planner."""
     if case.meta is None or not case.meta.generation.mode.is_positive:
         return None
-    if case.operation.label not in TAKE_A_MISSION:
+    if case.operation.label not in TAKE_A_MISSION + TAKE_A_RANGE:
         return None  # elsewhere positive_data_acceptance allows no 422 at all
     if response.status_code != 422:
         return None

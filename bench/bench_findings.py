@@ -7,11 +7,13 @@ seen again from outage to outage within a few mm), each with a kind, a severity 
 work order, written straight into a fresh findings database (ANALYZEd, as
 the store does after a bulk load). Then asks the console (create_app, in-process HTTP
 through the ASGI stack: validation, query, JSON) for pages of 50 with each filter below,
-200 times each, and prints the table docs/findings.md quotes.
+200 times each, and the store for the same query alone (SQL p95), and prints the table
+docs/findings.md quotes.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics
 import sys
@@ -24,8 +26,9 @@ from typing import Any
 import numpy as np
 from fastapi.testclient import TestClient
 
+from app.api.findings import finding_filter
 from app.findings.build import DATABASE
-from app.findings.store import FindingStore
+from app.findings.store import FindingFilter, FindingStore
 from app.findings.vocabulary import KINDS, SEVERITIES
 from app.main import create_app
 from app.settings import Settings
@@ -96,6 +99,24 @@ def generate(n: int, seed: int = 1) -> list[dict[str, Any]]:
     return out
 
 
+def as_filter(params: dict[str, Any]) -> tuple[FindingFilter, int]:
+    """The FindingFilter and offset the API builds from these query parameters."""
+    kw = {k: v for k, v in params.items() if k != "offset"}
+    for key in ("since", "until"):
+        if key in kw:
+            kw[key] = datetime.fromisoformat(kw[key]).date()
+    for key in ("kind", "severity"):
+        if isinstance(kw.get(key), str):
+            kw[key] = [kw[key]]
+    if "latest_per_place" in kw:
+        kw["latest_per_place"] = kw["latest_per_place"] == "true"
+    return finding_filter(**kw), int(params.get("offset", 0))
+
+
+def p95(times: list[float]) -> float:
+    return statistics.quantiles(times, n=20)[-1]
+
+
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 100_000
     tmp = Path(tempfile.mkdtemp(prefix="bench_findings_"))
@@ -107,13 +128,24 @@ def main() -> None:
         t0 = time.perf_counter()
         store = FindingStore(data / DATABASE)
         store.insert_many(generate(n))
-        store.close()
         print(f"{n:,} findings generated and stored in {time.perf_counter() - t0:.1f} s")
+        print(f"load average at the start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        sql: dict[str, float] = {}
+        for name, params in QUERIES.items():  # the query alone, on the store's reader
+            where, offset = as_filter(params)
+            times = []
+            for _ in range(REPEATS):
+                t = time.perf_counter()
+                store.search(where, 50, offset)
+                times.append((time.perf_counter() - t) * 1000)
+            sql[name] = p95(times)
+        store.close()
         settings = Settings(data_dir=data, missions_dir=missions, api_tokens={"bench": "viewer"},
                             enable_scene=False, plan_workers=0)  # fmt: skip
         with TestClient(create_app(settings)) as client:
-            print(f"\n| filter ({REPEATS} pages of 50) | rows | p50, ms | p95, ms |")
-            print("|---|---:|---:|---:|")
+            print(f"\n| filter ({REPEATS} pages of 50) | rows | HTTP p50, ms | HTTP p95, ms "
+                  "| SQL p95, ms |")  # fmt: skip
+            print("|---|---:|---:|---:|---:|")
             for name, params in QUERIES.items():
                 times = []
                 rows = 0
@@ -123,8 +155,10 @@ def main() -> None:
                     times.append((time.perf_counter() - t) * 1000)
                     assert r.status_code == 200, r.text
                     rows = len(r.json()["findings"])
-                p95 = statistics.quantiles(times, n=20)[-1]
-                print(f"| {name} | {rows} | {statistics.median(times):.1f} | {p95:.1f} |")
+                print(
+                    f"| {name} | {rows} | {statistics.median(times):.1f} | {p95(times):.1f} "
+                    f"| {sql[name]:.2f} |"
+                )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

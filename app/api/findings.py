@@ -207,6 +207,18 @@ def run_report_pdf(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> Respo
     )
 
 
+@router.get("/actions", summary="Who did what: every recorded write, newest first",
+            responses=ERRORS)  # fmt: skip
+def list_actions(
+    services: ServicesDep,
+    _: Viewer,
+    limit: Annotated[int, Query(ge=1, le=PAGE_MAX, description="Page size")] = 100,
+    offset: Annotated[int, Query(ge=0, le=1_000_000, description="Actions to skip")] = 0,
+) -> dict[str, Any]:
+    actions = services.findings.store.actions(limit, offset)
+    return {"actions": actions, "limit": limit, "offset": offset}
+
+
 def _file(body: bytes, media_type: str, name: str) -> Response:
     return Response(
         body,

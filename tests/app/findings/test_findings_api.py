@@ -88,8 +88,8 @@ def test_every_recorded_write_stores_the_name_never_the_token(
     mission = {"name": "kept", "waypoints": [{"x_mm": 1000, "y_mm": 1000}],
                "profile": {"kind": "trapezoid", "v_max_mm_s": 100, "a_max_mm_s2": 100}}  # fmt: skip
     assert client.post("/api/v1/missions", json=mission, headers=OTHER).status_code == 201
-    store = client.app.state.services.findings.store  # type: ignore[attr-defined]
-    actions = {(a["who"], a["action"]) for a in store.actions()}
+    listed = client.get("/api/v1/actions", headers=VIEWER).json()["actions"]
+    actions = {(a["who"], a["action"]) for a in listed}
     assert ("j.doe", "run.dispatch") in actions and ("j.doe", "drive.enable") in actions
     assert ("viewer (token 2)", "estop") in actions
     assert ("operator (token 3)", "mission.create") in actions

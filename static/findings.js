@@ -108,7 +108,7 @@ window.findings = (() => {
     const key = `${report.run.run_id}:${d.waypoint}`;
     editor.dataset.key = `${key}:${d.finding ? d.finding.etag : null}`;
     const draft = drafts.get(key) || {};
-    const head = el("h3", `Finding at waypoint ${d.waypoint + 1}: ${d.label}`);
+    const head = el("h3", `Finding at #${d.waypoint + 1}: ${d.label}`);
     const where = el("p", `${place(d)} · ${d.status}` + (capture ? ` · ${capture.sharp ? "sharp" : "blurred"}` : ""), "muted");
     const image = picture(capture && capture.image_present ? capture.url : null, "enlarged",
       capture ? "no image (the capture has none)" : "no image");
@@ -203,7 +203,7 @@ window.findings = (() => {
       if (current) current.finding = saved;
       drafts.delete(`${runId}:${d.waypoint}`);
       status.textContent = `saved by ${saved.updated_by}, ${when(saved.updated_at)}`;
-      say(`Finding saved: waypoint ${d.waypoint + 1}, ${findingWords(saved)}.`, false, "finding");
+      say(`Finding saved: #${d.waypoint + 1}, ${findingWords(saved)}.`, false, "finding");
       drawEditor();
       showMap(shown.report);
     } catch (error) {

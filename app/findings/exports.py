@@ -267,7 +267,7 @@ def _defect_block(pdf: _Pdf, d: dict[str, Any], data_dir: Path) -> None:
     pdf.multi_cell(
         0,
         5.5,
-        pdf.text_of(f"Waypoint {d['waypoint']} · {d.get('label')} · {d.get('status')}"),
+        pdf.text_of(f"#{d['waypoint'] + 1} · {d.get('label')} · {d.get('status')}"),
         new_x=XPos.LMARGIN,
         new_y=YPos.NEXT,
     )

@@ -4,6 +4,7 @@ under uvicorn, real Chromium, without the 3D scene (only the page is looked at).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from tests.e2e.harness import (
 
 ROOT = Path(__file__).resolve().parents[2]
 SCREENSHOT = ROOT / "docs" / "screenshots" / "15_findings_wall_map.png"
+KEEP_SCREENSHOTS = os.environ.get("CDPR_SCREENSHOTS") == "1"  # else only tmp_path
 MISSION = {
     "name": "rear_wall_tubes_80s",
     "work_order": "WO-2026-0815",
@@ -119,10 +121,11 @@ def test_an_operator_sets_a_finding_and_sees_its_mark_on_the_wall_map(
         history = console.api("GET", f"/api/v1/runs/{run_id}/defects/1/finding/history")
         assert len(history["changes"]) == 2
 
-        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
         page.set_viewport_size({"width": 1280, "height": 1750})  # the whole side column
         wait_for("the place's history again (the map was redrawn on save)",
                  lambda: _history_shown(page))  # fmt: skip
-        page.locator("aside").screenshot(path=str(SCREENSHOT))
+        page.locator("aside").screenshot(
+            path=str(SCREENSHOT if KEEP_SCREENSHOTS else tmp_path / "aside.png")
+        )
     finally:
         client.close()

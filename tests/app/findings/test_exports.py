@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -24,6 +25,8 @@ from cdpr_core import Plant, RobotConfig
 from .conftest import OPERATOR, ROOT, VIEWER
 
 SCREENSHOT = ROOT / "docs" / "screenshots" / "14_report_pdf.png"
+# CDPR_SCREENSHOTS=1 keeps the rendered page as the docs' screenshot (else only tmp_path).
+KEEP_SCREENSHOTS = os.environ.get("CDPR_SCREENSHOTS") == "1"
 HOSTILE = '=HYPERLINK("http://evil","x") Rißbildung ✓'
 pytestmark = pytest.mark.skipif(
     shutil.which("pdftoppm") is None, reason="poppler-utils missing: make pdftools"
@@ -139,8 +142,8 @@ def test_the_report_pdf_embeds_the_capture_image(
     assert "sharp · blur 0.00 px · Laplacian variance" in text and "pitting · monitor" in text
     assert text.count("no image") == 1  # the second defect has none
     page = _first_page(pdf, tmp_path / "page.png")
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-    page.save(SCREENSHOT)
+    if KEEP_SCREENSHOTS:
+        page.save(SCREENSHOT)
     # The image box (left column, under the header) holds the picture's many grey levels.
     box = np.asarray(page.convert("L"))[int(page.height * 0.24) : int(page.height * 0.36), 40:230]
     assert len(np.unique(box)) > 40

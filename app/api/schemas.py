@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.drive import FaultKind
 from app.findings.vocabulary import WORK_ORDER_MAX, WORK_ORDER_PATTERN, work_order_text
@@ -126,6 +126,15 @@ class PlanRequest(BaseModel):
         max_length=MISSION_NAME_MAX,
         pattern=MISSION_NAME_PATTERN,
     )
+    order: Literal["as_given", "fastest"] = Field(
+        "as_given",
+        description="'fastest' reorders the defects after the first waypoint (the start) to "
+        "the order the planner times fastest, each keeping its label and dwell; at most "
+        "200 defects",
+    )
+    closed: StrictBool = Field(
+        False, description="With order 'fastest': a route that returns to the start"
+    )
 
     @model_validator(mode="after")
     def _exactly_one(self) -> PlanRequest:
@@ -199,6 +208,19 @@ class PlanOut(BaseModel):
     )
     segments: list[SegmentOut] = Field(description="Per-segment data")
     warnings: list[str] = Field(description="Things the planner changed or noticed, in words")
+    order: list[int] | None = Field(
+        None,
+        description="From POST: the visiting order planned, as indices into the waypoints "
+        "given (0 first; a closed route ends with 0 again)",
+    )
+    time_saved_s: float | None = Field(
+        None, description="From POST: the given order's time less this plan's, s"
+    )
+    route: dict[str, Any] | None = Field(
+        None,
+        description="From POST: how the order was found: method ('as_given', 'exact', "
+        "'local search'), given_time_s, time_s, lower_bound_s, gap_fraction, ...",
+    )
 
 
 class SamplesOut(BaseModel):
@@ -251,6 +273,18 @@ class RunCreate(BaseModel):
     @classmethod
     def _printable_work_order(cls, value: str | None) -> str | None:
         return None if value is None else work_order_text(value)
+
+
+class RunContinue(BaseModel):
+    """Continue a faulted, aborted or interrupted run over the defects it did not capture."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{}]})
+
+    use_run_copy: StrictBool = Field(
+        False,
+        description="Continue with the run's own copy of the mission even though the "
+        "mission file changed since (without it that is refused, naming the version)",
+    )
 
 
 class FaultIn(BaseModel):
@@ -313,6 +347,10 @@ class RunOut(BaseModel):
         "dispatch (409) and a fault reset wait until this is false; the run's events then "
         "say 'at rest: the drive is free for the next run'",
     )
+    continues: str | None = Field(
+        None, description="The run this one continues (POST /runs/{id}/continue), if any"
+    )
+    continued_by: str | None = Field(None, description="The run that continues this one, if any")
 
 
 class RunList(BaseModel):

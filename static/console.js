@@ -357,6 +357,7 @@ async function showReport(runId, loud) {
     box.replaceChildren(reportView(report));
     // issue 15 (static/continue.js): the continuation links and the Continue button.
     box.prepend(continueOffer(report, { api, say, refreshRuns, role: state.role }));
+    if (window.findings) window.findings.showFor(report, box); // static/findings.js
   } catch (error) {
     if (loud) handle(error);
   }

@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Query, Response, status
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import OperatorWho, ServicesDep, Viewer
 from app.api.schemas import (
     IDEMPOTENCY_KEY_PATTERN,
     Problem,
@@ -55,7 +55,7 @@ IdempotencyKey = Annotated[
 def create_run(
     body: RunCreate,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     response: Response,
     idempotency_key: Annotated[
         str | None,
@@ -68,7 +68,9 @@ def create_run(
     ] = None,
 ) -> RunOut:
     store: IdempotencyStore = services.idempotency
-    fingerprint = f"{body.plan_id}|{body.move_to_start}"
+    fingerprint = f"{body.plan_id}|{body.move_to_start}" + (
+        f"|{body.work_order}" if body.work_order is not None else ""
+    )
     with store.lock:
         if idempotency_key is not None:
             key = store.check_key(idempotency_key)
@@ -79,6 +81,14 @@ def create_run(
                 return _out(services.dispatcher.get_run(existing))
         plan = services.plans.get(body.plan_id)
         run = services.dispatcher.dispatch(plan, move_to_start=body.move_to_start)
+        work_order = body.work_order or plan.mission.work_order
+        services.findings.store.record_run(run.run_id, who.name, work_order)
+        services.findings.store.record_action(
+            who.name,
+            "run.dispatch",
+            run.run_id,
+            {"plan_id": plan.plan_id, "work_order": work_order},
+        )
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
     response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
@@ -112,7 +122,7 @@ def get_run(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> RunOut:
 def continue_stopped_run(
     run_id: RunIdPath,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     response: Response,
     idempotency_key: IdempotencyKey = None,
     body: RunContinue | None = None,
@@ -135,6 +145,11 @@ def continue_stopped_run(
             missions=services.missions,
             use_run_copy=asked.use_run_copy,
         )
+        findings = services.findings.store  # who continued it; the work order carries over
+        findings.record_run(
+            run.run_id, who.name, (findings.run_meta(run_id) or {}).get("work_order")
+        )
+        findings.record_action(who.name, "run.continue", run.run_id, {"continues": run_id})
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
     response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
@@ -143,21 +158,27 @@ def continue_stopped_run(
 
 @router.post("/{run_id}/pause", response_model=RunOut, summary="Decelerate along the path and hold",
              responses=ERRORS)  # fmt: skip
-def pause_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.pause(run_id))
+def pause_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.pause(run_id)
+    services.findings.store.record_action(who.name, "run.pause", run_id)
+    return _out(run)
 
 
 @router.post("/{run_id}/resume", response_model=RunOut, summary="Continue a paused run",
              responses=ERRORS)  # fmt: skip
-def resume_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.resume(run_id))
+def resume_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.resume(run_id)
+    services.findings.store.record_action(who.name, "run.resume", run_id)
+    return _out(run)
 
 
 @router.post("/{run_id}/abort", response_model=RunOut,
              summary="Stop along the path at the maximum deceleration and disable the drive",
              responses=ERRORS)  # fmt: skip
-def abort_run(run_id: RunIdPath, services: ServicesDep, _: Operator) -> RunOut:
-    return _out(services.dispatcher.abort(run_id))
+def abort_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
+    run = services.dispatcher.abort(run_id)
+    services.findings.store.record_action(who.name, "run.abort", run_id)
+    return _out(run)
 
 
 @router.get("/{run_id}/events", summary="State changes, faults and captures, in order",
@@ -170,7 +191,8 @@ def run_events(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str,
             summary="Inspection report: per defect the target, reached position, error, time",
             responses=ERRORS)  # fmt: skip
 def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
-    report: dict[str, Any] = services.dispatcher.report(run_id)
+    # With the wall place, the finding, who ran it and the work order (app/findings).
+    report: dict[str, Any] = services.findings.report(run_id)
     return report
 
 

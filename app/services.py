@@ -25,3 +25,4 @@ class Services:
     idempotency: Any = None  # app.idempotency.IdempotencyStore
     scene: Any = None  # app.scene (the viser scene), when enabled
     captures: Any = None  # app.runs.captures.CaptureJobs, when the camera is enabled
+    findings: Any = None  # app.findings.service.FindingService (also who did what)

@@ -34,9 +34,11 @@ ReportOf = Callable[[str], dict[str, Any]]
 
 
 def left_to_capture(defect: dict[str, Any]) -> bool:
-    """A defect of a report that a continuation visits again: not captured with a position.
-    (The camera issue adds: or its capture is flagged blurred.)"""
-    return bool(defect["status"] != "captured")
+    """A defect of a report that a continuation visits again: not captured with a position,
+    or its picture is flagged blurred (a picture still rendering is not judged yet)."""
+    picture = defect.get("capture")
+    blurred = picture is not None and picture.get("sharp") is False
+    return bool(defect["status"] != "captured" or blurred)
 
 
 def annotate_report(
@@ -119,11 +121,11 @@ def refusal(
 
 def _same_defects(a: Mission, b: Mission) -> bool:
     """The same mission up to the order of the waypoints after the first (a plan in the
-    fastest order runs the file's waypoints reordered)."""
+    fastest order runs the file's waypoints reordered; a closed one returns to the start,
+    which adds the start once more at the end)."""
     if a.model_dump(exclude={"waypoints"}) != b.model_dump(exclude={"waypoints"}):
         return False
-    wa = [w.model_dump() for w in a.waypoints]
-    wb = [w.model_dump() for w in b.waypoints]
+    wa, wb = _open_route(a), _open_route(b)
     if wa[:1] != wb[:1]:
         return False
 
@@ -131,6 +133,14 @@ def _same_defects(a: Mission, b: Mission) -> bool:
         return repr(sorted(w.items()))
 
     return sorted(map(key, wa[1:])) == sorted(map(key, wb[1:]))
+
+
+def _open_route(mission: Mission) -> list[dict[str, Any]]:
+    """The mission's waypoints without a closing return to the start."""
+    points = [w.model_dump() for w in mission.waypoints]
+    if len(points) > 1 and points[-1] == points[0]:
+        return points[:-1]
+    return points
 
 
 def _root(store: RunStore, run_id: str) -> str:

@@ -220,3 +220,31 @@ def test_a_changed_mission_file_is_refused_naming_its_version_unless_the_copy_is
     r = _continue(client, run_id, use_run_copy=True)
     assert r.status_code == 202, r.json()
     assert _wait_end(client, r.json()["run_id"])["state"] == "completed"
+
+
+def test_a_blurred_picture_is_left_to_capture_and_a_sharp_or_pending_one_is_not() -> None:
+    from app.runs.continuation import left_to_capture
+
+    def defect(status: str, sharp: bool | None) -> dict[str, object]:
+        capture = {"sharp": sharp, "url": "/x"}
+        return {"status": status, "capture": capture}
+
+    assert left_to_capture(defect("captured", False))  # blurred: take it again
+    assert not left_to_capture(defect("captured", True))
+    assert not left_to_capture(defect("captured", None))  # still rendering: not judged yet
+    assert left_to_capture(defect("missed", True))
+    assert left_to_capture({"status": "missed", "capture": None})
+    assert not left_to_capture({"status": "captured", "capture": None})
+
+
+def test_a_run_of_the_file_in_a_closed_fastest_order_is_the_same_mission_as_the_file() -> None:
+    from app.runs.continuation import _same_defects
+    from cdpr_core import Mission
+    from cdpr_core.routing import reordered_mission
+
+    file = Mission.model_validate(SIX)
+    closed = reordered_mission(file, [0, 3, 1, 5, 2, 4, 6, 0])
+    assert closed.waypoints[-1] == closed.waypoints[0]
+    assert _same_defects(file, closed) and _same_defects(closed, file)
+    one_less = Mission.model_validate({**SIX, "waypoints": SIX["waypoints"][:-1]})
+    assert not _same_defects(one_less, closed)

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from cdpr_core._files import atomic_write_text, read_model
 from cdpr_core._models import STRICT, printable_text
 from cdpr_core.robot import RobotConfig
+from cdpr_core.text_rules import WORK_ORDER_MAX, WORK_ORDER_PATTERN, work_order_text
 
 SCHEMA_VERSION = 1
 MAX_WAYPOINTS = 10_000
@@ -157,8 +158,8 @@ class Mission(BaseModel):
     )
     work_order: str | None = Field(
         None,
-        min_length=1,
-        max_length=64,
+        max_length=WORK_ORDER_MAX,
+        json_schema_extra={"pattern": WORK_ORDER_PATTERN},  # checked, with words, below
         description="The maintenance system's order number (SAP PM, Maximo), quoted by the "
         "runs, findings and reports of this mission",
     )
@@ -175,10 +176,15 @@ class Mission(BaseModel):
             raise ValueError(f"version {value} is not a known mission format")
         return value
 
-    @field_validator("name", "work_order")
+    @field_validator("name")
     @classmethod
-    def _printable_name(cls, value: str | None) -> str | None:
-        return None if value is None else printable_text(value)
+    def _printable_name(cls, value: str) -> str:
+        return printable_text(value)
+
+    @field_validator("work_order")
+    @classmethod
+    def _work_order_rule(cls, value: str | None) -> str | None:
+        return None if value is None else work_order_text(value)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Mission:

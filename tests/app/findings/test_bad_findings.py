@@ -151,3 +151,30 @@ def test_an_inverted_filter_range_is_refused_naming_both_ends(
 def test_an_unknown_kind_in_a_filter_lists_the_allowed_ones(client: TestClient) -> None:
     r = client.get("/api/v1/findings", params={"kind": "rust"}, headers=VIEWER)
     assert r.status_code == 422 and "'weld_defect'" in r.json()["detail"]
+
+
+@pytest.mark.parametrize(
+    "text", ["WO-4711", "a\u00a0b", "x\u200by", "\t1", "   ", "é" * 64, "9" * 65]
+)
+def test_a_mission_file_and_a_dispatch_request_judge_a_work_order_alike(text: str) -> None:
+    """One rule (cdpr_core/text_rules.py): a string is never accepted in one and refused
+    in the other."""
+    from pydantic import ValidationError
+
+    from app.api.schemas import RunCreate
+    from cdpr_core import Mission
+
+    from ...conftest import MISSIONS
+
+    paper = Mission.load(MISSIONS / "paper_example.json").model_dump(mode="json")
+    verdicts = []
+    for build in (
+        lambda: Mission.model_validate({**paper, "work_order": text}),
+        lambda: RunCreate.model_validate({"plan_id": "p", "work_order": text}),
+    ):
+        try:
+            build()
+            verdicts.append(True)
+        except ValidationError:
+            verdicts.append(False)
+    assert verdicts[0] == verdicts[1], verdicts

@@ -45,6 +45,7 @@ from app.api.origin import require_own_origin
 from app.api.schemas import Problem
 from app.auth import UnauthorizedError
 from app.errors import AppError, ForbiddenError, NotFoundError
+from app.scene.who import OPERATOR_HEADER, header_value
 from app.services import Services
 
 router = APIRouter(tags=["console page"])
@@ -215,22 +216,22 @@ def _same_origin(websocket: WebSocket) -> bool:
     return urlsplit(origin).netloc.lower() == websocket.headers.get("host", "").lower()
 
 
-def _check_operator(websocket: WebSocket, services: Services) -> str | None:
-    """None when the WebSocket may open the scene, else why not."""
+def _check_operator(websocket: WebSocket, services: Services) -> tuple[str | None, str]:
+    """(None, the signed-in name) when the WebSocket may open the scene, else (why not, "")."""
     if not _same_origin(websocket):
-        return "cross-origin WebSocket refused"
+        return "cross-origin WebSocket refused", ""
     try:
-        services.tokens.require(websocket.cookies.get(COOKIE), "operator")
+        who = services.tokens.require_principal(websocket.cookies.get(COOKIE), "operator")
     except (UnauthorizedError, ForbiddenError) as exc:
-        return exc.detail
-    return None
+        return exc.detail, ""
+    return None, who.name
 
 
 @router.websocket("/scene")
 async def scene_socket(websocket: WebSocket) -> None:
     """Proxy the scene client's WebSocket to viser's loopback port, frame by frame."""
     services: Services = websocket.app.state.services
-    refusal = _check_operator(websocket, services)
+    refusal, name = _check_operator(websocket, services)
     offered = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
     if refusal is None and not offered:
         refusal = "not a viser client: the viser-v<version> subprotocol is missing"
@@ -245,7 +246,11 @@ async def scene_socket(websocket: WebSocket) -> None:
         upstream = await connect(
             upstream_url,
             # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
-            additional_headers=services.scene.upstream_headers,
+            # ... and who is behind it, for the record of who did what (app/scene/who.py)
+            additional_headers={
+                **services.scene.upstream_headers,
+                OPERATOR_HEADER: header_value(name),
+            },
             subprotocols=[protocol],
             compression=None,
             max_size=UPSTREAM_MAX_BYTES,

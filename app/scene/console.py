@@ -52,6 +52,7 @@ from app.scene.summary import (
 from app.scene.units import ClickError
 from app.scene.view import WallView
 from app.scene.watch import RunWatch
+from app.scene.who import operator_of
 from cdpr_core import CdprError, Mission, Plan, PlanningError, plan_id_for, workspace_map
 
 log = logging.getLogger("cdpr.scene")
@@ -284,6 +285,8 @@ class Scene:
             "live": self._feed.last.__dict__,
             "home_camera": None if self._view is None else self._view.home_camera(),
             "clients": [_camera_of(c) for c in clients],
+            # who is in the scene: the signed-in names behind its clients (app/scene/who.py)
+            "operators": sorted(operator_of(self._server, c) for c in clients),
             "told_everyone": list(self._told_all),  # the last messages told to all
             "told": list(self._told),  # the last messages of the message line
             "message": self._message,  # what the message line says now (None: nothing)
@@ -543,6 +546,10 @@ class Scene:
             plans=self.services.plans,
             missions=self.services.missions,
         )
+        who = self._record(client, "run.continue", run.run_id, {"continues": offer[0]})
+        if self.services.findings is not None:
+            meta = self.services.findings.store.run_meta(offer[0]) or {}
+            self.services.findings.store.record_run(run.run_id, who, meta.get("work_order"))
         if self._watch is not None:
             self._watch.watch(run.run_id)
         self.panel.show_continue(None)
@@ -607,6 +614,17 @@ class Scene:
         self._player.set_speed(name)
 
     # -- the drive and runs --------------------------------------------------------------------
+
+    def _record(
+        self, client: Any, action: str, subject: str, data: dict[str, Any] | None = None
+    ) -> str:
+        """Put a write done in the scene into the record of who did what, under the
+        signed-in name behind ``client`` (app/scene/who.py); the name, for the caller."""
+        who = operator_of(self._server, client)
+        findings = self.services.findings
+        if findings is not None:
+            findings.store.record_action(who, action, subject, data)
+        return who
 
     def _dispatcher(self) -> Any:
         dispatcher = self.services.dispatcher
@@ -673,6 +691,12 @@ class Scene:
             self.services.plans.remember(preview.plan)
             plan = self.services.plans.get(preview.plan.plan_id)
         run = self._dispatcher().dispatch(plan, move_to_start=True)
+        work_order = plan.mission.work_order
+        who = self._record(
+            client, "run.dispatch", run.run_id, {"plan_id": plan.plan_id, "work_order": work_order}
+        )
+        if self.services.findings is not None:
+            self.services.findings.store.record_run(run.run_id, who, work_order)
         if self._watch is not None:
             self._watch.watch(run.run_id)
         self.view.show_replayed_path(np.zeros((0, 2)))
@@ -694,6 +718,7 @@ class Scene:
         if command not in actions:
             raise DraftError(f"unknown run command '{command}'")
         info = actions[command](run.run_id)
+        self._record(client, f"run.{command.lower()}", run.run_id)
         label = run_label(info.run_id, info.mission_name, _created(info))
         self.tell(client, f"Run {command.lower()}", f"run {label} is {info.state}")
 
@@ -711,6 +736,8 @@ class Scene:
         if command not in actions:
             raise DraftError(f"unknown drive command '{command}'")
         actions[command]()
+        words = {"Enable": "drive.enable", "Home": "drive.home", "Fault reset": "drive.reset"}
+        self._record(client, words[command], "drive")
         self.tell(client, command, f"{command}: done")
 
     @_action("Acknowledge refused")
@@ -721,6 +748,7 @@ class Scene:
         if dispatcher.estop_latched_at is None:
             raise DraftError("no emergency stop is latched")
         dispatcher.fault_reset()
+        self._record(client, "drive.reset", "drive")
         self.tell_all("Emergency stop acknowledged", "press Enable, then Home", "green")
 
     def emergency_stop(self, client: Any) -> None:
@@ -735,6 +763,10 @@ class Scene:
                 log.exception("scene: quick stop of the drive failed too")
                 self.tell(client, "EMERGENCY STOP FAILED", f"{exc}: cut the power", "red")
                 return
+        try:  # after the stop: recording never delays it
+            self._record(client, "estop", "drive")
+        except Exception:
+            log.exception("scene: the emergency stop was not recorded")
         self.tell_all(
             "EMERGENCY STOP",
             "pressed in the scene: latched until acknowledged",
@@ -752,6 +784,7 @@ class Scene:
         state = self.draft.state
         mission = state.to_mission()
         missions = self.services.missions
+        action = "mission.create"
         try:
             entry = missions.create(mission)
         except ConflictError:
@@ -761,6 +794,8 @@ class Scene:
                     "replace it, or choose another name"
                 ) from None
             entry = missions.replace(mission.name, mission, if_match=state.opened_version)
+            action = "mission.replace"
+        self._record(client, action, entry.name, {"version": entry.version})
         self.draft.mark_saved(entry.version)
         self._refresh_lists()
         self.tell(client, "Mission saved", f"'{entry.name}' (version {entry.version})", "green")

@@ -68,3 +68,15 @@ def test_the_log_read_above_is_the_servers(console: Console) -> None:
     """Else "no traceback in the log" would hold for want of a log."""
     assert Path(console.log_path).is_file()
     assert "Uvicorn running" in console.log() or "Application startup complete" in console.log()
+
+
+def test_the_scene_knows_the_signed_in_name_behind_each_client(console: Console) -> None:
+    """The proxy sends the cookie's principal upstream, so the scene's writes (dispatch,
+    estop, drive commands, saves) are recorded under a name, not 'unknown'."""
+    socket_ = open_scene(console)
+    try:
+        names = console.scene_state()["operators"]
+        assert names == ["operator (token 1)"], names
+    finally:
+        socket_.close()
+    wait_for("viser to drop the client", lambda: gone(console))

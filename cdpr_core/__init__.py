@@ -61,6 +61,7 @@ from cdpr_core.stations import (
     reach_problem,
     stations_reaching,
 )
+from cdpr_core.targets import Target, resolve_waypoints, targets_of
 from cdpr_core.topp import TimeOptimalProfile, time_optimal, time_optimal_profiles
 
 __all__ = [
@@ -89,6 +90,7 @@ __all__ = [
     "Segment",
     "Station",
     "StationProposal",
+    "Target",
     "TimeOptimalProfile",
     "Trapezoid",
     "Violation",
@@ -116,9 +118,11 @@ __all__ = [
     "pose_problems",
     "propose_stations",
     "reach_problem",
+    "resolve_waypoints",
     "s_curve",
     "station_problems",
     "stations_reaching",
+    "targets_of",
     "tension_margin_n",
     "time_optimal",
     "time_optimal_profiles",

@@ -6,6 +6,11 @@ Example (``missions/paper_example.json``)::
      "waypoints": [{"x_mm": 200, "y_mm": 1300}, {"x_mm": 1800, "y_mm": 1250}, ...],
      "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
      "control_rate_hz": 1000}
+
+Version 2 adds the plant's form of a waypoint: ``{"tube": 87, "elevation_mm": 32514}``
+(optional ``wall``, default the station's, and ``across_mm``), instead of ``x_mm``/``y_mm``.
+The model checks only the shape; ``cdpr_core.targets`` resolves a tube and an elevation
+to frame x/y with the plant and the robot, once, when the mission is planned.
 """
 
 from __future__ import annotations
@@ -13,13 +18,23 @@ from __future__ import annotations
 import os
 from typing import Any, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from cdpr_core._files import atomic_write_text, read_model
 from cdpr_core._models import STRICT, printable_text
+from cdpr_core.errors import InputError
 from cdpr_core.robot import RobotConfig
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+# The first version with tube/elevation waypoints.
+TUBE_FORM_VERSION = 2
 MAX_WAYPOINTS = 10_000
 # Ten times the largest frame a robot file allows: a point beyond is a typo, not a place
 # (and its squared distances would overflow); a point inside it but off the frame is an
@@ -52,31 +67,120 @@ PAPER_EXAMPLE: dict[str, Any] = {
 
 
 class Waypoint(BaseModel):
-    """A defect to visit: where, and how long the camera holds still there."""
+    """A defect to visit: where, and how long the camera holds still there.
+
+    Where is either frame ``x_mm``/``y_mm`` or the plant's ``tube`` + ``elevation_mm``
+    (with optional ``wall`` and ``across_mm``), never both.
+    """
 
     model_config = ConfigDict(
         **STRICT,
         json_schema_extra={
-            "examples": [{"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"}]
+            "examples": [
+                {"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"},
+                {"tube": 87, "elevation_mm": 32514, "dwell_s": 2.0},
+            ]
         },
     )
 
-    x_mm: float = Field(
+    x_mm: float | None = Field(
+        None,
         ge=-MAX_COORDINATE_MM,
         le=MAX_COORDINATE_MM,
-        description="x on the wall, mm from the left anchors",
+        description="x on the wall, mm from the left anchors (or give tube + elevation_mm)",
         examples=[200.0],
     )
-    y_mm: float = Field(
+    y_mm: float | None = Field(
+        None,
         ge=-MAX_COORDINATE_MM,
         le=MAX_COORDINATE_MM,
         description="y on the wall, mm above the bottom anchors",
         examples=[1300.0],
     )
+    wall: str | None = Field(
+        None,
+        min_length=1,
+        max_length=50,
+        description="Wall of the tube (absent: the wall the frame stands on); tube form only",
+    )
+    tube: int | None = Field(
+        None,
+        ge=0,
+        le=1_000_000,
+        description="Tube number, the plant's numbering (schema_version 2; or give x_mm/y_mm)",
+        examples=[87],
+    )
+    across_mm: float | None = Field(
+        None,
+        ge=-MAX_COORDINATE_MM,
+        le=MAX_COORDINATE_MM,
+        description="Signed offset from the tube's axis, towards increasing u, mm (default 0)",
+    )
+    elevation_mm: float | None = Field(
+        None,
+        ge=-MAX_COORDINATE_MM,
+        le=MAX_COORDINATE_MM,
+        description="Elevation, plant datum, mm (with tube)",
+        examples=[32514.0],
+    )
     dwell_s: float = Field(
         0.0, ge=0, le=3600, description="Hold time for the camera at this point, s"
     )
     label: str | None = Field(None, max_length=100, description="Defect label, e.g. 'tube 14'")
+
+    @field_validator("wall")
+    @classmethod
+    def _printable_wall(cls, value: str) -> str:
+        return printable_text(value)
+
+    @field_validator("tube", "elevation_mm")
+    @classmethod
+    def _one_form_only(cls, value: float, info: ValidationInfo) -> float:
+        # Declared after x_mm/y_mm, so these name the field at fault; a default None is
+        # never validated, so this runs only for a tube or elevation that was given.
+        given = [name for name in ("x_mm", "y_mm") if info.data.get(name) is not None]
+        if given:
+            raise ValueError(
+                f"this waypoint gives {' and '.join(given)} already: give either "
+                "x_mm/y_mm or tube + elevation_mm, not both"
+            )
+        return value
+
+    @model_validator(mode="after")
+    def _one_whole_form(self) -> Self:
+        frame = (self.x_mm is not None, self.y_mm is not None)
+        tube = (self.tube is not None, self.elevation_mm is not None)
+        if any(frame) and not all(frame):
+            have, need = ("x_mm", "y_mm") if frame[0] else ("y_mm", "x_mm")
+            raise ValueError(f"{need} is required with {have}")
+        if any(tube) and not all(tube):
+            have, need = ("tube", "elevation_mm") if tube[0] else ("elevation_mm", "tube")
+            raise ValueError(f"{need} is required with {have}")
+        if not any(frame) and not any(tube):
+            raise ValueError("give where: x_mm and y_mm, or tube and elevation_mm")
+        extras = [name for name in ("wall", "across_mm") if getattr(self, name) is not None]
+        if extras and not any(tube):
+            verb = "applies" if len(extras) == 1 else "apply"
+            raise ValueError(
+                f"{' and '.join(extras)} {verb} to a tube + elevation_mm waypoint only"
+            )
+        return self
+
+    @property
+    def in_tube_form(self) -> bool:
+        """True when the waypoint gives a tube and an elevation rather than frame x/y."""
+        return self.tube is not None
+
+    @property
+    def frame_mm(self) -> tuple[float, float]:
+        """(x, y) in the frame, mm; a tube-form waypoint must be resolved first."""
+        if self.x_mm is None or self.y_mm is None:
+            raise InputError(
+                "a tube + elevation_mm waypoint has no frame x/y until it is resolved with "
+                "the plant (cdpr_core.targets.resolve_waypoints)",
+                field="tube",
+            )
+        return self.x_mm, self.y_mm
 
 
 class ProfileSpec(BaseModel):
@@ -160,6 +264,21 @@ class Mission(BaseModel):
         if value < 1:
             raise ValueError(f"version {value} is not a known mission format")
         return value
+
+    @field_validator("waypoints")
+    @classmethod
+    def _forms_of_this_version(
+        cls, waypoints: list[Waypoint], info: ValidationInfo
+    ) -> list[Waypoint]:
+        version = info.data.get("schema_version")
+        if version is not None and version < TUBE_FORM_VERSION:
+            tubes = [i for i, w in enumerate(waypoints) if w.in_tube_form]
+            if tubes:
+                raise ValueError(
+                    f"waypoint {tubes[0]} gives a tube and an elevation, which schema_version "
+                    f"{version} does not know: set schema_version {TUBE_FORM_VERSION}"
+                )
+        return waypoints
 
     @field_validator("name")
     @classmethod

@@ -28,6 +28,7 @@ from cdpr_core.errors import InputError, PlanningError, PlanTooLargeError, Viola
 from cdpr_core.jerk_limited import build_s_curve
 from cdpr_core.kinematics import cable_state
 from cdpr_core.mission import Mission, ProfileSpec, Waypoint
+from cdpr_core.plant import Plant, Station
 from cdpr_core.profiles import (
     Profile,
     TimeScaled,
@@ -37,6 +38,7 @@ from cdpr_core.profiles import (
 )
 from cdpr_core.robot import RobotConfig
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
+from cdpr_core.targets import Target, resolve_waypoints, targets_of
 from cdpr_core.topp import build_time_optimal
 
 Array = NDArray[np.float64]
@@ -100,7 +102,10 @@ class Plan:
     t_s (N,); position_mm, velocity_mm_s, accel_mm_s2 (N, 2); cable_length_mm,
     cable_speed_mm_s, cable_accel_mm_s2 (N, 4) ordered L1..L4; tension_n (N, 2)
     for T2, T3; segment_index (N,); waypoint_index (N,): the waypoint the
-    platform rests on at that sample, else -1.
+    platform rests on at that sample, else -1. ``waypoints`` are in frame form (a tube
+    and an elevation resolved); ``targets`` gives each of them in both forms, and
+    ``station`` is where the frame stood when it was planned (None: planned without
+    the plant); ``plan_id`` covers it, so a plan is never run after the frame moved.
     """
 
     mission: Mission
@@ -122,6 +127,8 @@ class Plan:
     segments: list[Segment]
     warnings: list[str] = field(default_factory=list)
     violations: list[Violation] = field(default_factory=list)
+    station: Station | None = None
+    targets: tuple[Target, ...] = ()
 
     @property
     def control_rate_hz(self) -> float:
@@ -185,16 +192,21 @@ class Plan:
             "segments": [s.to_dict() for s in self.segments],
             "warnings": list(self.warnings),
             "violations": [v.to_dict() for v in self.violations],
+            "station": None if self.station is None else self.station.model_dump(),
+            "targets": [t.to_dict() for t in self.targets],
         }
 
 
-def plan_id_for(mission: Mission, robot: RobotConfig) -> str:
-    """Content hash of mission and robot: the same pair always gives the same id."""
-    content = {
+def plan_id_for(mission: Mission, robot: RobotConfig, station: Station | None = None) -> str:
+    """Content hash of mission, robot and station: the same ones always give the same id,
+    and a plan made before the frame moved has another id than one made after."""
+    content: dict[str, Any] = {
         "planner": PLANNER_VERSION,
-        "mission": mission.model_dump(mode="json", exclude={"robot"}),
+        "mission": mission.model_dump(mode="json", exclude={"robot"}, exclude_none=True),
         "robot": robot.model_dump(mode="json", exclude={"notes"}),  # notes move nothing
     }
+    if station is not None:
+        content["station"] = station.model_dump(mode="json")
     blob = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
@@ -204,9 +216,7 @@ SMALL_COORDINATE_MM = 10.0  # no frame is 10 mm across: smaller everywhere reads
 
 def _unit_warnings(waypoints: list[Waypoint]) -> list[str]:
     """A mission in metres sent as millimetres (x 0.4, y 0.9) plans, and fails on tensions."""
-    if all(
-        abs(w.x_mm) < SMALL_COORDINATE_MM and abs(w.y_mm) < SMALL_COORDINATE_MM for w in waypoints
-    ):
+    if all(max(abs(x), abs(y)) < SMALL_COORDINATE_MM for x, y in (w.frame_mm for w in waypoints)):
         return [
             f"every coordinate is under {SMALL_COORDINATE_MM:g} mm: did you mean millimetres? "
             "(x_mm and y_mm are millimetres: 0.4 m is 400)"
@@ -220,7 +230,7 @@ def _merge_duplicates(waypoints: list[Waypoint]) -> tuple[list[Waypoint], list[s
     warnings: list[str] = []
     for index, wp in enumerate(waypoints[1:], start=1):
         last = merged[-1]
-        if wp.x_mm == last.x_mm and wp.y_mm == last.y_mm:
+        if wp.frame_mm == last.frame_mm:
             merged[-1] = last.model_copy(
                 update={"dwell_s": max(last.dwell_s, wp.dwell_s), "label": last.label or wp.label}
             )
@@ -303,8 +313,13 @@ def plan_mission(
     *,
     raise_on_violation: bool = True,
     max_samples: int | None = None,
+    plant: Plant | None = None,
 ) -> Plan:
     """Sample and check ``mission`` on ``robot`` (default: the mission's, else the default).
+
+    With ``plant``, tube + elevation waypoints are resolved at its station (InputError in
+    words when a target is off the wall or out of this station's reach), the plan
+    carries the station and every target's plant address, and its id covers the station.
 
     ``max_samples`` lowers MAX_PLAN_SAMPLES: a longer plan is refused (PlanTooLargeError)
     before its arrays are allocated.
@@ -314,10 +329,10 @@ def plan_mission(
     is returned with its ``violations`` instead.
     """
     robot, warnings = _choose_robot(mission, robot)
-    waypoints, merge_warnings = _merge_duplicates(list(mission.waypoints))
+    waypoints, merge_warnings = _merge_duplicates(resolve_waypoints(mission, robot, plant))
     warnings += merge_warnings + _unit_warnings(waypoints)
     rate = mission.control_rate_hz
-    points = np.array([[w.x_mm, w.y_mm] for w in waypoints], dtype=np.float64)
+    points = np.array([w.frame_mm for w in waypoints], dtype=np.float64)
     dwell = np.array([w.dwell_s for w in waypoints], dtype=np.float64)
     n_wp = len(waypoints)
 
@@ -438,7 +453,7 @@ def plan_mission(
     plan = Plan(
         mission=mission,
         robot=robot,
-        plan_id=plan_id_for(mission, robot),
+        plan_id=plan_id_for(mission, robot, None if plant is None else plant.station),
         waypoints=waypoints,
         t_s=t_s,
         position_mm=position,
@@ -454,6 +469,8 @@ def plan_mission(
         departure_sample=departure,
         segments=segments,
         warnings=warnings,
+        station=None if plant is None else plant.station,
+        targets=targets_of(points, plant),
     )
     violations = check_plan(plan, segment_accel_mm_s2=accel)
     plan.violations.extend(violations)

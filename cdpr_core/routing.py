@@ -265,7 +265,7 @@ def segment_times(
     """
     robot = robot or mission.robot or RobotConfig()
     rate = mission.control_rate_hz
-    points = np.array([[w.x_mm, w.y_mm] for w in mission.waypoints], dtype=np.float64)
+    points = np.array([w.frame_mm for w in mission.waypoints], dtype=np.float64)
     stops, stop_of = _stops(points)
     m = stops.shape[0]
     pairs = ~np.eye(m, dtype=np.bool_) if both_ways else np.triu(np.ones((m, m), np.bool_), 1)

@@ -43,12 +43,12 @@ def test_a_truncated_mission_file_is_refused_as_invalid_json(tmp_path: Path, cut
 # C2: a file from a newer console, with a field this one does not know
 def test_a_file_from_a_newer_console_says_to_update_first(tmp_path: Path) -> None:
     newer = json.loads(PAPER)
-    newer.update(schema_version=2, camera={"exposure_ms": 4})  # a field version 2 added
+    newer.update(schema_version=3, optics={"exposure_ms": 4})  # a field version 3 added
     with pytest.raises(MissionFileError) as info:
         _load(tmp_path, json.dumps(newer).encode())
     message = str(info.value)
     assert "schema_version" in message and "update the console to open it" in message
-    assert message.index("schema_version") < message.index("camera")  # the cause comes first
+    assert message.index("schema_version") < message.index("optics")  # the cause comes first
 
 
 # C3: hand-edited nonsense, one kind per row

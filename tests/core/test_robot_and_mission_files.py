@@ -75,7 +75,7 @@ def test_paper_mission_file_loads() -> None:
 
 def test_mission_round_trips_and_absent_version_means_current(tmp_path: Path) -> None:
     mission = Mission.load(_write(tmp_path / "m.json", _mission_dict()))
-    assert mission.schema_version == 1
+    assert mission.schema_version == 2  # the current version
     mission.save(tmp_path / "copy.json")
     assert Mission.load(tmp_path / "copy.json") == mission
 
@@ -90,7 +90,7 @@ def test_mission_round_trips_and_absent_version_means_current(tmp_path: Path) ->
             ' "profile": {"kind": "trapezoid", "v_max_mm_s": 1, "a_max_mm_s2": 1}}',
             "waypoints.0.x_mm: must be a finite number",
         ),
-        (_mission_dict(schema_version=2), "schema_version: .*version 2 is newer than this console"),
+        (_mission_dict(schema_version=3), "schema_version: .*version 3 is newer than this console"),
         (_mission_dict(schema_version=0), "schema_version: .*not a known mission format"),
         (
             _mission_dict(waypoints=[{"x_mm": 1, "y_mm": 2, "dwell_s": -1}]),

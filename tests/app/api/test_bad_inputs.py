@@ -278,7 +278,7 @@ def _place(console: Console, name: str, raw: bytes) -> Callable[[], None]:
     ("row", "raw", "says"),
     [
         ("F1", (ROOT / "missions" / "paper_example.json").read_bytes()[:150], "Invalid JSON"),
-        ("F2", json.dumps(mission(schema_version=2)).encode(), "update the console to open it"),
+        ("F2", json.dumps(mission(schema_version=3)).encode(), "update the console to open it"),
         ("F3", json.dumps(mission(waypoints="along the tubes")).encode(), "waypoints: "),
     ],
 )

@@ -26,6 +26,7 @@ from app.api import (
     security_headers,
     telemetry,
 )
+from app.api import plant as plant_api
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
@@ -33,6 +34,7 @@ from app.drive.build import build_drive
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
+from app.plant import PlantService
 from app.runs import Dispatcher, RunStore
 from app.runs.store import Retention
 from app.services import Services
@@ -54,6 +56,7 @@ the `operator` role also writes, plans and moves the robot. Errors are
 def build_services(settings: Settings) -> Services:
     """Everything the console runs, from settings alone; the lifespan starts and stops it."""
     robot = RobotConfig.load(settings.robot_path)
+    plant = PlantService(settings.plant_path, robot, settings.data_dir)  # a bad file: no start
     drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -75,10 +78,14 @@ def build_services(settings: Settings) -> Services:
             settings.plan_cache_size,
             PlanWorkers(robot, settings.plan_workers),
             cache_bytes=settings.plan_cache_bytes,
+            plant=lambda: plant.plant,
         ),
+        plant=plant,
         runs=runs,
         drive=drive,
-        dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock),
+        dispatcher=Dispatcher(
+            drive, runs, robot, clock=settings.clock, station=lambda: plant.station
+        ),
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
     )
 
@@ -132,7 +139,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     install_problem_handlers(app)
     for router in (
-        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router
+        health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
+        plant_api.router,
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1

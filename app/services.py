@@ -8,6 +8,7 @@ from typing import Any
 from app.auth import TokenRegistry
 from app.missions import MissionStore
 from app.plans import PlanService
+from app.plant import PlantService
 from app.settings import Settings
 from cdpr_core import RobotConfig
 
@@ -19,6 +20,7 @@ class Services:
     tokens: TokenRegistry
     missions: MissionStore
     plans: PlanService
+    plant: PlantService
     runs: Any = None  # app.runs.store.RunStore
     drive: Any = None  # app.drive.protocol.Drive (the simulator here)
     dispatcher: Any = None  # app.runs.dispatcher.Dispatcher

@@ -39,6 +39,12 @@ class Settings(BaseSettings):
         description="Robot file (default: missions_dir/robot.json when that exists, else the "
         "shipped missions/robot.json)",
     )
+    plant_file: Path | None = Field(
+        None,
+        description="Plant file: walls and the frame's first station (default: "
+        "missions_dir/plant.json when that exists, else the shipped missions/plant.json); "
+        "a move of the frame is recorded in data_dir/plant_station.json, never in this file",
+    )
     api_tokens: dict[str, Role] = Field(
         default_factory=dict,
         description='JSON object from token to role, e.g. {"s3cret": "operator"}; empty: one '
@@ -146,6 +152,13 @@ class Settings(BaseSettings):
             return self.robot_file
         own = self.user_missions_dir / "robot.json"
         return own if own.is_file() else EXAMPLES_DIR / "robot.json"
+
+    @property
+    def plant_path(self) -> Path:
+        if self.plant_file is not None:
+            return self.plant_file
+        own = self.user_missions_dir / "plant.json"
+        return own if own.is_file() else EXAMPLES_DIR / "plant.json"
 
     @property
     def database_path(self) -> Path:

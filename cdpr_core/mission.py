@@ -22,8 +22,10 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    SerializerFunctionWrapHandler,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -64,6 +66,9 @@ PAPER_EXAMPLE: dict[str, Any] = {
     "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
     "control_rate_hz": 1000,
 }  # the paper's loop (Hong & Tan 2020, section 5), with a dwell to show the field
+
+
+_FORM_FIELDS = frozenset({"x_mm", "y_mm", "wall", "tube", "across_mm", "elevation_mm"})
 
 
 class Waypoint(BaseModel):
@@ -165,6 +170,12 @@ class Waypoint(BaseModel):
                 f"{' and '.join(extras)} {verb} to a tube + elevation_mm waypoint only"
             )
         return self
+
+    @model_serializer(mode="wrap")
+    def _only_the_given_form(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # A waypoint is written in the one form it was given: no nulls for the other.
+        data: dict[str, Any] = handler(self)
+        return {k: v for k, v in data.items() if v is not None or k not in _FORM_FIELDS}
 
     @property
     def in_tube_form(self) -> bool:

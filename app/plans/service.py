@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from app.errors import AppError, NotFoundError
 from app.plans.workers import PlanWorkers
-from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, RobotConfig, plan_id_for
+from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, Plant, RobotConfig, plan_id_for
 
 SAMPLE_COLUMNS = (
     "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
@@ -36,8 +37,12 @@ class PlanService:
         cache_size: int = 16,
         workers: PlanWorkers | None = None,
         cache_bytes: int = 500_000_000,
+        plant: Callable[[], Plant | None] = lambda: None,
     ) -> None:
         self.robot = robot
+        # The plant at the frame's current station, read at each plan: a plan is made for
+        # the station the frame stands at when it is planned, and says so.
+        self.plant = plant
         self.workers = workers or PlanWorkers(robot, workers=0)
         self._cache: OrderedDict[str, Plan] = OrderedDict()
         self._size = cache_size
@@ -50,19 +55,21 @@ class PlanService:
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
-        cached = self._cached(mission)
+        plant = self.plant()
+        cached = self._cached(mission, plant)
         if cached is not None:
             return cached
-        plan = self.workers.plan(mission, self.max_samples)
+        plan = self.workers.plan(mission, self.max_samples, plant)
         self.remember(plan)
         return plan
 
     async def plan_async(self, mission: Mission) -> Plan:
         """``plan`` for the event loop: no request thread waits while the worker plans."""
-        cached = self._cached(mission)
+        plant = self.plant()
+        cached = self._cached(mission, plant)
         if cached is not None:
             return cached
-        plan = await self.workers.plan_async(mission, self.max_samples)
+        plan = await self.workers.plan_async(mission, self.max_samples, plant)
         self.remember(plan)
         return plan
 
@@ -85,9 +92,10 @@ class PlanService:
                 _, evicted = self._cache.popitem(last=False)
                 self.cached_bytes -= plan_nbytes(evicted)
 
-    def _cached(self, mission: Mission) -> Plan | None:
-        # Planning is deterministic: the same mission on the same robot is the same plan.
-        return self._touch(plan_id_for(mission, self.robot))
+    def _cached(self, mission: Mission, plant: Plant | None) -> Plan | None:
+        # Planning is deterministic: the same mission on the same robot at the same station
+        # is the same plan.
+        return self._touch(plan_id_for(mission, self.robot, None if plant is None else plant.station))
 
     def _touch(self, plan_id: str) -> Plan | None:
         with self._lock:

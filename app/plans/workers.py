@@ -38,7 +38,7 @@ import anyio.to_thread
 
 from app.errors import WorkerStoppedError
 from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
-from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission
+from cdpr_core import Mission, Plan, PlanningError, Plant, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
 
 _PARENT_POLL_S = 0.5
@@ -68,8 +68,8 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The worker's loop: (result path, mission, max_samples, hold_s) in, "taken" and then a
-    short reply out, until None. The console names the path, so it knows what to delete."""
+    """The worker's loop: (result path, mission, max_samples, hold_s, plant) in, "taken" and
+    then a short reply out, until None. The console names the path, so it knows what to delete."""
     _start_worker()
     while True:
         try:
@@ -78,12 +78,12 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
             return
         if request is None:
             return
-        path, mission, max_samples, hold_s = request
+        path, mission, max_samples, hold_s, plant = request
         try:
             conn.send(("taken", None))  # from here a death is this mission's failure
         except (OSError, EOFError):
             return
-        reply = _answer(Path(path), mission, robot, max_samples, hold_s)
+        reply = _answer(Path(path), mission, robot, max_samples, hold_s, plant)
         try:
             conn.send(reply)
         except (OSError, EOFError):
@@ -93,10 +93,15 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
 
 
 def _answer(
-    path: Path, mission: Mission, robot: RobotConfig, max_samples: int | None, hold_s: float
+    path: Path,
+    mission: Mission,
+    robot: RobotConfig,
+    max_samples: int | None,
+    hold_s: float,
+    plant: Plant | None = None,
 ) -> tuple[str, Any]:
     try:
-        plan, kind = plan_mission(mission, robot, max_samples=max_samples), "plan"
+        plan, kind = plan_mission(mission, robot, max_samples=max_samples, plant=plant), "plan"
     except PlanningError as exc:
         if exc.plan is None:
             return "error", exc
@@ -121,10 +126,11 @@ class _Worker:
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def plan(self, mission: Mission, max_samples: int | None) -> Plan:
+    def plan(self, mission: Mission, max_samples: int | None, plant: Plant | None = None) -> Plan:
         path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
-            kind, value = self._ask((str(path), mission, max_samples, self._owner.hold_result_s))
+            hold_s = self._owner.hold_result_s
+            kind, value = self._ask((str(path), mission, max_samples, hold_s, plant))
             if kind == "error":
                 raise value
             if kind == "unsent":
@@ -232,18 +238,23 @@ class PlanWorkers:
         self._waiters: ThreadPoolExecutor | None = None
         self._jobs = itertools.count()
 
-    def plan(self, mission: Mission, max_samples: int | None = None) -> Plan:
-        """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible,
-        PlanTooLargeError over ``max_samples``, WorkerStoppedError if the worker died."""
+    def plan(
+        self, mission: Mission, max_samples: int | None = None, plant: Plant | None = None
+    ) -> Plan:
+        """The plan of ``mission`` (at ``plant``'s station, when given); PlanningError
+        (carrying the plan) when it is infeasible, PlanTooLargeError over ``max_samples``,
+        WorkerStoppedError if the worker died."""
         if self.workers == 0:
-            return plan_mission(mission, self.robot, max_samples=max_samples)
+            return plan_mission(mission, self.robot, max_samples=max_samples, plant=plant)
         worker = self._idle.get()
         try:
-            return worker.plan(mission, max_samples)
+            return worker.plan(mission, max_samples, plant)
         finally:
             self._idle.put(worker)
 
-    async def plan_async(self, mission: Mission, max_samples: int | None = None) -> Plan:
+    async def plan_async(
+        self, mission: Mission, max_samples: int | None = None, plant: Plant | None = None
+    ) -> Plan:
         """``plan`` for the event loop: no request thread waits for the worker.
 
         The wait happens on one of this pool's own threads (one per worker; later missions
@@ -251,9 +262,10 @@ class PlanWorkers:
         """
         if self.workers == 0:
             return await anyio.to_thread.run_sync(
-                lambda: plan_mission(mission, self.robot, max_samples=max_samples)
+                lambda: plan_mission(mission, self.robot, max_samples=max_samples, plant=plant)
             )
-        return await asyncio.wrap_future(self._waiting().submit(self.plan, mission, max_samples))
+        waiting = self._waiting().submit(self.plan, mission, max_samples, plant)
+        return await asyncio.wrap_future(waiting)
 
     def close(self) -> None:
         """Stop every worker within a few seconds, busy or not, and remove the result files.

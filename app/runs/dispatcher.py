@@ -40,7 +40,7 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -48,15 +48,17 @@ from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
 from app.errors import ConflictError
+from app.plant.plan_checks import defect_address, station_moved_words
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
 from app.runs.store import RunStore
 from app.runs.wall_clock import WallClockStarvation
-from cdpr_core import Plan, RobotConfig
+from cdpr_core import Plan, RobotConfig, Station
 
 log = logging.getLogger("cdpr.dispatcher")
 Clock = Literal["realtime", "simulated"]
+T = TypeVar("T")
 R = RunState
 DISABLED_DURING_RUN = "drive disabled by the operator during the run"
 
@@ -126,6 +128,7 @@ class Dispatcher:
         stall_timeout_s: float = 1.0,
         release_wait_s: float = 1.0,
         wall_clock: Callable[[], float] = time.monotonic,
+        station: Callable[[], Station | None] = lambda: None,
     ) -> None:
         if clock not in ("realtime", "simulated"):
             raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
@@ -148,6 +151,7 @@ class Dispatcher:
         # (it is coming to rest) before they are refused; only while the loop runs.
         self.release_wait_s = release_wait_s
         self._wall_clock = wall_clock  # for the wall-clock starvation count (realtime)
+        self._station = station  # where the frame stands now (app.plant), None: unknown
         self._starvation = WallClockStarvation()
         self.recovered: list[RunInfo] = []
         self._lock = threading.RLock()
@@ -416,6 +420,19 @@ class Dispatcher:
             run_id=run.run_id,
         )
 
+    def while_no_run(self, change: Callable[[], T], what: str = "the frame moved") -> T:
+        """``change()`` under the dispatch lock, refused (409) while a run holds the drive:
+        no plan is dispatched while it runs, none is running when it is done."""
+        with self._lock:
+            run = self._active
+            if run is not None:
+                raise ConflictError(
+                    f"run {run.run_id} is {run.state}: {what} cannot be recorded during a run; "
+                    "wait for it to end, or abort it",
+                    run_id=run.run_id,
+                )
+            return change()
+
     # --- reading ---------------------------------------------------------------------
 
     def current_run(self) -> RunInfo | None:
@@ -499,6 +516,11 @@ class Dispatcher:
             raise ConflictError(
                 f"plan {plan.plan_id} was made for a different robot than the one connected: "
                 "plan the mission again"
+            )
+        station = self._station()
+        if plan.station is not None and station is not None and plan.station != station:
+            raise ConflictError(
+                station_moved_words(plan, station), plan_station=plan.station.model_dump()
             )
         if plan.violations:
             raise ConflictError(
@@ -925,9 +947,10 @@ def _defects(plan: Plan) -> list[dict[str, Any]]:
             {
                 "waypoint": j,
                 "label": wp.label or f"waypoint {j + 1}",
-                "target_mm": [float(wp.x_mm), float(wp.y_mm)],
+                "target_mm": list(wp.frame_mm),
                 "dwell_s": float(wp.dwell_s),
                 "sample": (arrival + departure) // 2,
+                **defect_address(plan, j),  # both forms: frame x/y and wall, tube, elevation
             }
         )
     return out

@@ -7,6 +7,9 @@ from typing import Any
 
 from app.runs.models import RunInfo
 
+# Where each defect is, in frame x/y and in the plant's words.
+DEFECT_ADDRESS_KEYS = ("x_mm", "y_mm", "wall", "tube", "across_mm", "elevation_mm")
+
 
 def build_report(
     info: RunInfo,
@@ -24,6 +27,8 @@ def build_report(
             "waypoint": defect["waypoint"],
             "label": defect["label"],
             "target_mm": defect["target_mm"],
+            # Both forms (issue 11); a run recorded before them has None here.
+            **{key: defect.get(key) for key in DEFECT_ADDRESS_KEYS},
             "dwell_s": defect["dwell_s"],
             "status": "missed",
             "reached_mm": None,

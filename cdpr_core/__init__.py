@@ -46,7 +46,7 @@ from cdpr_core.plant import (
     wall_to_frame_mm,
 )
 from cdpr_core.profiles import Profile, Trapezoid, equal_thirds, trapezoid
-from cdpr_core.robot import GRAVITY_MM_S2, RobotConfig
+from cdpr_core.robot import GRAVITY_MM_S2, MovedToPlantWarning, RobotConfig
 from cdpr_core.statics import (
     WorkspaceMap,
     driven_tensions_n,
@@ -79,6 +79,7 @@ __all__ = [
     "KinematicsError",
     "Mission",
     "MissionFileError",
+    "MovedToPlantWarning",
     "Plan",
     "PlanTooLargeError",
     "PlanningError",

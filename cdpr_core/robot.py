@@ -1,9 +1,16 @@
-"""The robot file: frame geometry, platform, cable and winch limits, the wall."""
+"""The robot file: frame geometry, platform, cable and winch limits, the camera.
+
+The wall's tubes (pitch, diameter) are the plant's, not the robot's: they moved to the
+plant file (``missions/plant.json``, each wall's ``tube_pitch_mm`` and ``tube_od_mm``).
+An older robot file that still gives ``tube_pitch_mm`` or ``tube_diameter_mm`` loads;
+they are ignored with a ``MovedToPlantWarning`` that says where they went.
+"""
 
 from __future__ import annotations
 
 import os
-from typing import Self
+import warnings
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,6 +21,15 @@ from cdpr_core._models import STRICT
 from cdpr_core.camera import CameraSpec, footprint_problem
 
 GRAVITY_MM_S2 = 9810.0
+# Robot-file fields that moved to the plant file, and where each went.
+MOVED_TO_PLANT = {
+    "tube_pitch_mm": "tube_pitch_mm",
+    "tube_diameter_mm": "tube_od_mm",
+}
+
+
+class MovedToPlantWarning(UserWarning):
+    """A robot file gives a field that now belongs to the plant file; it is ignored."""
 
 
 class RobotConfig(BaseModel):
@@ -72,12 +88,6 @@ class RobotConfig(BaseModel):
     )
     home_x_mm: float = Field(1000.0, description="Home pose x (homing reference), mm")
     home_y_mm: float = Field(1000.0, description="Home pose y (homing reference), mm")
-    tube_pitch_mm: float = Field(
-        76.2, gt=0, le=10_000, description="Boiler wall: centre distance of adjacent tubes, mm"
-    )
-    tube_diameter_mm: float = Field(
-        63.5, gt=0, le=10_000, description="Boiler wall: outer tube diameter, mm"
-    )
     camera: CameraSpec = Field(
         default_factory=CameraSpec,
         description="The inspection camera (absent: the default camera and lens)",
@@ -95,6 +105,23 @@ class RobotConfig(BaseModel):
             raise ValueError(problem)
         return camera
 
+    @model_validator(mode="before")
+    @classmethod
+    def _tubes_moved_to_the_plant(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        moved = [name for name in MOVED_TO_PLANT if name in data]
+        if not moved:
+            return data
+        where = ", ".join(f"{name} -> {MOVED_TO_PLANT[name]}" for name in moved)
+        warnings.warn(
+            f"robot file: {' and '.join(moved)} ignored: the tubes belong to the wall now, in "
+            f"the plant file (missions/plant.json, each wall's {where}); delete them here",
+            MovedToPlantWarning,
+            stacklevel=2,
+        )
+        return {k: v for k, v in data.items() if k not in MOVED_TO_PLANT}
+
     @model_validator(mode="after")
     def _geometry_is_possible(self) -> Self:
         w, h, m = self.frame_width_mm, self.frame_height_mm, self.edge_margin_mm
@@ -109,11 +136,6 @@ class RobotConfig(BaseModel):
             raise ValueError(
                 f"home ({self.home_x_mm}, {self.home_y_mm}) mm is outside the frame "
                 f"less its {m} mm margin"
-            )
-        if self.tube_diameter_mm > self.tube_pitch_mm:
-            raise ValueError(
-                f"tube_diameter_mm ({self.tube_diameter_mm}) exceeds tube_pitch_mm "
-                f"({self.tube_pitch_mm}): tubes would overlap"
             )
         return self
 

@@ -129,7 +129,6 @@ def test_any_one_edit_of_a_robot_file_gives_a_possible_robot_or_says_why(edited:
         ("edge_margin_mm", 750.0, "edge_margin_mm .* leaves no workspace"),
         ("home_y_mm", 1450.0, r"home \(1000.0, 1450.0\) mm is outside the frame"),
         ("frame_height_mm", 0.0, "frame_height_mm: Input should be greater than 0"),
-        ("tube_diameter_mm", 80.0, "tube_diameter_mm .* exceeds tube_pitch_mm"),
     ],
 )
 def test_an_impossible_robot_file_names_the_field(

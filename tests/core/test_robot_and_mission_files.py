@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from cdpr_core import MAX_WAYPOINTS, Mission, MissionFileError, RobotConfig
+from cdpr_core import MAX_WAYPOINTS, Mission, MissionFileError, MovedToPlantWarning, RobotConfig
 
 from ..conftest import MISSIONS
 
@@ -48,7 +48,6 @@ def test_robot_round_trips_through_a_file(tmp_path: Path) -> None:
         ({"edge_margin_mm": 800}, "edge_margin_mm .* leaves no workspace"),
         ({"home_x_mm": 50}, r"home \(50.0, 1000.0\) mm is outside the frame"),
         ({"frame_width_mm": -2000}, "frame_width_mm: Input should be greater than 0"),
-        ({"tube_diameter_mm": 90}, "tubes would overlap"),
         ({"frame_width_mm": "2000"}, "frame_width_mm: Input should be a valid number"),
         ({"frame_wdith_mm": 2000}, "frame_wdith_mm: Extra inputs are not permitted"),
     ],
@@ -154,3 +153,11 @@ def test_save_is_atomic_and_leaves_no_temporary_file(tmp_path: Path, monkeypatch
     monkeypatch.undo()
     assert Mission.load(target).name == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
+
+
+def test_an_old_robot_file_with_the_tubes_loads_and_says_where_they_went(tmp_path) -> None:
+    old = {**RobotConfig().model_dump(), "tube_pitch_mm": 76.2, "tube_diameter_mm": 63.5}
+    path = _write(tmp_path / "robot.json", old)
+    with pytest.warns(MovedToPlantWarning, match=r"plant file .*tube_diameter_mm -> tube_od_mm"):
+        robot = RobotConfig.load(path)
+    assert robot == RobotConfig()  # ignored: the tubes belong to the wall now

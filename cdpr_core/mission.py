@@ -28,6 +28,7 @@ from pydantic import (
     model_serializer,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from cdpr_core._files import atomic_write_text, read_model
 from cdpr_core._models import STRICT, printable_text
@@ -132,6 +133,16 @@ class Waypoint(BaseModel):
         0.0, ge=0, le=3600, description="Hold time for the camera at this point, s"
     )
     label: str | None = Field(None, max_length=100, description="Defect label, e.g. 'tube 14'")
+
+    @field_validator("x_mm", "y_mm", "across_mm", "elevation_mm", "tube", "wall", mode="before")
+    @classmethod
+    def _absent_not_null(cls, value: Any, info: ValidationInfo) -> Any:
+        # None means "not given" here; an explicit null is a wrong type, as it was before
+        # these fields became optional (leave a field out rather than send null).
+        if value is None:
+            kind = {"tube": "integer", "wall": "string"}.get(str(info.field_name), "number")
+            raise PydanticCustomError("null_refused", f"Input should be a valid {kind}")
+        return value
 
     @field_validator("wall")
     @classmethod

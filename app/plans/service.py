@@ -95,7 +95,8 @@ class PlanService:
     def _cached(self, mission: Mission, plant: Plant | None) -> Plan | None:
         # Planning is deterministic: the same mission on the same robot at the same station
         # is the same plan.
-        return self._touch(plan_id_for(mission, self.robot, None if plant is None else plant.station))
+        station = None if plant is None else plant.station
+        return self._touch(plan_id_for(mission, self.robot, station))
 
     def _touch(self, plan_id: str) -> Plan | None:
         with self._lock:

@@ -53,6 +53,7 @@ class PlantService:
         shipped = Plant.load(plant_path, robot)  # MissionFileError naming the field: no start
         self._lock = threading.Lock()
         self._history: list[dict[str, Any]] = []
+        self._listeners: list[Callable[[Plant], None]] = []
         self._plant = self._recorded(shipped)
 
     def _recorded(self, shipped: Plant) -> Plant:
@@ -135,7 +136,16 @@ class PlantService:
 
             result = commit() if while_no_run is None else while_no_run(commit)
         log.info("frame moved to %s", station.model_dump())
+        for listener in list(self._listeners):
+            try:
+                listener(result)
+            except Exception:  # a listener (the scene) must not undo a recorded move
+                log.exception("a listener of the station failed")
         return result
+
+    def on_move(self, listener: Callable[[Plant], None]) -> None:
+        """Call ``listener(plant)`` after each recorded move (the scene redraws the wall)."""
+        self._listeners.append(listener)
 
     def _save(self, moved: Plant) -> None:
         at = datetime.now(UTC).isoformat(timespec="seconds")

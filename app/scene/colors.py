@@ -26,6 +26,8 @@ PATH_PLANNED: RGB = (20, 20, 20)
 PATH_MEASURED: RGB = (255, 255, 255)  # live
 PATH_REPLAYED: RGB = (255, 255, 255)  # a past run's
 SEGMENT_BAD: RGB = (230, 20, 20)
+SCALE: RGB = (235, 235, 235)  # the elevation scale's ticks
+STATION: RGB = (0, 170, 200)  # the station's frame outline
 INFEASIBLE_RGBA = (200, 40, 40, 70)  # where the platform cannot hold still
 
 # Viridis, sampled at 9 points: a perceptual scale that reads in grey too.

@@ -31,6 +31,7 @@ import viser
 
 from app.errors import AppError, ConflictError, NotFoundError
 from app.scene import gate
+from app.scene.addressing import addresses, default_label, frame_of, in_frame_form, where_words
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
 from app.scene.live import LiveFeed, LiveState
@@ -49,7 +50,15 @@ from app.scene.summary import (
 from app.scene.units import ClickError
 from app.scene.view import WallView
 from app.scene.watch import RunWatch
-from cdpr_core import CdprError, Mission, Plan, PlanningError, plan_id_for, workspace_map
+from cdpr_core import (
+    CdprError,
+    Mission,
+    Plan,
+    PlanningError,
+    Plant,
+    plan_id_for,
+    workspace_map,
+)
 
 log = logging.getLogger("cdpr.scene")
 NO_PLAN_MD = "*No plan yet: add waypoints, then press Plan preview.*"
@@ -157,7 +166,8 @@ class Scene:
         except Exception:
             self.stop()  # never leave an ungated port listening
             raise
-        self._view = WallView(server, self.robot)
+        self._view = WallView(server, self.robot, self.services.plant.plant)
+        self.services.plant.on_move(self._station_moved)
         workspace = workspace_map(self.robot, self._resolution_mm)
         top_n = self._view.show_workspace(workspace)
         self._panel = ControlPanel(server, self.robot, self)
@@ -340,7 +350,10 @@ class Scene:
                 self._view.show_waypoints(points, [w.label for w in state.waypoints], selected)
                 self._show_path()
             if self._panel is not None:
-                self._panel.show_draft(state, selected, waypoint_table_md(state, selected))
+                where = addresses(self.services.plant.plant, [tuple(p) for p in points])
+                table = waypoint_table_md(state, selected, where)
+                chosen = where[selected] if selected is not None and selected < len(where) else None
+                self._panel.show_draft(state, selected, table, chosen)
                 if self._preview is not None:
                     stale = self._preview.source == "draft" and not self._matches_draft(
                         self._preview.plan
@@ -361,7 +374,8 @@ class Scene:
         if cached is not None and cached[0] == key and cached[1] is state:
             return cached[2]  # asked at 25 Hz by the Dispatch button; the draft rarely changes
         mission = self._draft_mission()
-        matches = mission is not None and plan_id_for(mission, self.robot) == plan.plan_id
+        station = self.services.plant.station
+        matches = mission is not None and plan_id_for(mission, self.robot, station) == plan.plan_id
         self._match_cache = (key, state, matches)
         return matches
 
@@ -369,8 +383,7 @@ class Scene:
         """Straight segments through the draft's waypoints; red where the current plan fails."""
         preview = self._preview
         if preview is not None and (preview.source != "draft" or self._matches_draft(preview.plan)):
-            points = np.array([w.x_mm for w in preview.plan.waypoints])
-            path = np.stack([points, [w.y_mm for w in preview.plan.waypoints]], axis=1)
+            path = np.array([w.frame_mm for w in preview.plan.waypoints]).reshape(-1, 2)
             self.view.show_plan_path(path, bad_segments(preview.plan.violations))
             return
         state = self.draft.state
@@ -384,9 +397,39 @@ class Scene:
 
     @_action("Waypoint refused")
     def click_wall(self, client: Any, x_mm: float, y_mm: float) -> None:
-        """A click on the wall: a new defect waypoint there, if the platform can hold still."""
-        index = self.draft.add(x_mm, y_mm)
+        """A click on the wall: a new defect waypoint there, if the platform can hold still,
+        labelled with its tube and elevation; the message line says where it is."""
+        plant = self.services.plant.plant
+        where = where_words(plant, x_mm, y_mm)
+        try:
+            index = self.draft.add(x_mm, y_mm, label=default_label(plant, x_mm, y_mm))
+        except DraftError as exc:
+            raise DraftError(f"{where}: {exc}") from exc
         self._select(index)
+        self.tell(client, "Waypoint added", where)
+
+    @_action("Waypoint not moved")
+    def edit_address(self, client: Any, tube: Any, elevation_m: Any) -> None:
+        """A typed tube and elevation: the selected waypoint moves to that tube's axis."""
+        try:
+            x, y = frame_of(self.services.plant.plant, tube, elevation_m)
+            self.draft.move_to(self._selected_index(), x, y)
+        finally:
+            self._draft_changed(self.draft.state)  # show the kept values after a refusal
+
+    def _station_moved(self, plant: Plant) -> None:
+        """The frame moved (PUT /plant/station): the wall is drawn around the new station,
+        and the draft's points are on other tubes now."""
+        if self._view is None:
+            return
+        self._view.show_plant(plant)
+        station = plant.station
+        self.tell_all(
+            "Frame moved",
+            f"now on the {station.wall} wall, P1 at u {station.frame_origin_u_mm / 1000:.3f} m, "
+            f"EL {station.frame_origin_elevation_mm / 1000:.3f} m: plan again before dispatching",
+        )
+        self._draft_changed(self.draft.state)
 
     @_action("Waypoint")
     def select_waypoint(self, client: Any, index: int) -> None:
@@ -735,7 +778,8 @@ class Scene:
         entry = self.services.missions.get(name)
         if entry.mission is None:
             raise DraftError(f"mission '{name}' is not valid: {entry.error}")
-        self.draft.load(DraftState.from_mission(entry.mission, entry.version, self.draft.state))
+        frame_form = in_frame_form(entry.mission, self.robot, self.services.plant.plant)
+        self.draft.load(DraftState.from_mission(frame_form, entry.version, self.draft.state))
         self._forget_shown()
         self._select(0)
         if replay:

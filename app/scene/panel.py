@@ -47,6 +47,7 @@ class PanelActions(Protocol):
     def drive_command(self, client: viser.ClientHandle, command: str) -> None: ...
     def acknowledge_estop(self, client: viser.ClientHandle) -> None: ...
     def dispatch(self, client: viser.ClientHandle) -> None: ...
+    def edit_address(self, client: viser.ClientHandle, tube: Any, elevation_m: Any) -> None: ...
     def run_command(self, client: viser.ClientHandle, command: str) -> None: ...
     def save_mission(self, client: viser.ClientHandle, name: str) -> None: ...
     def open_mission(self, client: viser.ClientHandle, name: str, replay: bool) -> None: ...
@@ -126,11 +127,17 @@ class ControlPanel:
             w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
             self.x_mm = gui.add_number("x (mm)", 0.0, min=0.0, max=w, step=0.1)
             self.y_mm = gui.add_number("y (mm)", 0.0, min=0.0, max=h, step=0.1)
+            # The plant's address of the point; typing either moves it to that tube axis.
+            self.tube = gui.add_number("Tube", 0, min=0, max=1_000_000, step=1)
+            self.elevation_m = gui.add_number("EL (m)", 0.0, step=0.001)
             self.dwell_s = gui.add_number("Dwell (s)", 0.0, min=0.0, max=3600.0, step=0.1)
             self.up = gui.add_button("Move up", icon=viser.Icon.ARROW_UP)
             self.down = gui.add_button("Move down", icon=viser.Icon.ARROW_DOWN)
             self.delete = gui.add_button("Delete", icon=viser.Icon.TRASH, color="gray")
-        self.editor = (self.label, self.x_mm, self.y_mm, self.dwell_s, self.delete)
+        self.editor = (
+            self.label, self.x_mm, self.y_mm, self.tube, self.elevation_m, self.dwell_s,
+            self.delete,
+        )  # fmt: skip
         self.selected.on_update(_from_client(self._on_select))
         self.label.on_update(
             _from_client(lambda c: actions.edit_waypoint(c, "label", self.label.value))
@@ -144,6 +151,12 @@ class ControlPanel:
         self.dwell_s.on_update(
             _from_client(lambda c: actions.edit_waypoint(c, "dwell_s", self.dwell_s.value))
         )
+        for typed in (self.tube, self.elevation_m):
+            typed.on_update(
+                _from_client(
+                    lambda c: actions.edit_address(c, self.tube.value, self.elevation_m.value)
+                )
+            )
         self.up.on_click(_from_client(lambda c: actions.move_waypoint(c, -1)))
         self.down.on_click(_from_client(lambda c: actions.move_waypoint(c, 1)))
         self.delete.on_click(_from_client(actions.delete_waypoint))
@@ -273,7 +286,13 @@ class ControlPanel:
 
     # -- showing -------------------------------------------------------------------------------
 
-    def show_draft(self, state: DraftState, selected: int | None, table_md: str) -> None:
+    def show_draft(
+        self,
+        state: DraftState,
+        selected: int | None,
+        table_md: str,
+        address: tuple[int, float] | None = None,
+    ) -> None:
         self.waypoint_table.content = table_md
         options = tuple(f"{i + 1} {w.label}" for i, w in enumerate(state.waypoints))
         self.selected.options = options or (NO_WAYPOINT,)
@@ -284,6 +303,8 @@ class ControlPanel:
             self.label.value = point.label
             self.x_mm.value = round(point.x_mm, 1)
             self.y_mm.value = round(point.y_mm, 1)
+            if address is not None:
+                self.tube.value, self.elevation_m.value = address[0], round(address[1], 3)
             self.dwell_s.value = point.dwell_s
         else:  # nothing selected: no old values, nothing to press
             self.selected.options = (NO_WAYPOINT, *options)

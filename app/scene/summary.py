@@ -19,16 +19,33 @@ MAX_TABLE_ROWS = 60
 MAX_EVENTS = 30
 
 
-def waypoint_table_md(state: DraftState, selected: int | None) -> str:
+def waypoint_table_md(
+    state: DraftState,
+    selected: int | None,
+    addresses: Sequence[tuple[int, float]] | None = None,
+) -> str:
+    """The draft's waypoints; with ``addresses`` ((tube, elevation m) per waypoint, from the
+    plant) also their tube and elevation beside x/y."""
     n = len(state.waypoints)
     head = f"**Draft mission:** {md_text(state.name)} — {n} waypoint{'s' if n != 1 else ''}"
     if not n:
         return head + "\n\nClick the wall inside the shaded feasible area to add a defect."
-    rows = ["| # | label | x (mm) | y (mm) | dwell (s) |", "|---:|---|---:|---:|---:|"]
-    for i, w in enumerate(state.waypoints[:MAX_TABLE_ROWS]):
+    shown = state.waypoints[:MAX_TABLE_ROWS]
+    plant_cols = addresses is not None and len(addresses) >= len(shown)
+    extra_head, extra_rule = (" tube | EL (m) |", "---:|---:|") if plant_cols else ("", "")
+    rows = [
+        f"| # | label | x (mm) | y (mm) |{extra_head} dwell (s) |",
+        f"|---:|---|---:|---:|{extra_rule}---:|",
+    ]
+    for i, w in enumerate(shown):
         mark = "▶ " if i == selected else ""
+        extra = ""
+        if plant_cols and addresses is not None:
+            tube, elevation_m = addresses[i]
+            extra = f" {tube} | {elevation_m:.3f} |"
         rows.append(
-            f"| {mark}{i + 1} | {md_text(w.label)} | {w.x_mm:.1f} | {w.y_mm:.1f} | {w.dwell_s:g} |"
+            f"| {mark}{i + 1} | {md_text(w.label)} | {w.x_mm:.1f} | {w.y_mm:.1f} |{extra} "
+            f"{w.dwell_s:g} |"
         )
     if n > MAX_TABLE_ROWS:
         rows.append(f"| … | {n - MAX_TABLE_ROWS} more | | | |")

@@ -19,6 +19,13 @@ import viser
 from numpy.typing import ArrayLike, NDArray
 
 from app.scene import colors
+from app.scene.plant_layout import (
+    TICK_MM,
+    WallLayout,
+    elevation_ticks_mm,
+    frame_outline_mm,
+    wall_layout,
+)
 from app.scene.units import ClickError, length_to_scene, to_scene, wall_point_mm
 from app.scene.wall_geometry import (
     WALL_BORDER_MM,
@@ -29,11 +36,9 @@ from app.scene.wall_geometry import (
     rectangle_mesh,
     sphere_mesh,
     tube_axis_z_mm,
-    tube_centres_x_mm,
-    wall_extent_mm,
     workspace_rgba,
 )
-from cdpr_core import RobotConfig, WorkspaceMap
+from cdpr_core import Plant, RobotConfig, WorkspaceMap
 
 Array = NDArray[np.float64]
 
@@ -52,6 +57,8 @@ LABEL_BELOW_MM = np.array([20.0, -20.0])  # ... or below it, when an earlier one
 SAME_PLACE_MM = 60.0  # waypoints this close would have overlapping labels
 MAX_LABELS = 100
 CAMERA_FOV_DEG = 50.0
+TUBE_LABEL_Y_MM = -70.0  # tube numbers just below the frame's bottom bar
+SCALE_X_MM = -90.0  # the elevation scale's ticks end here, left of the frame
 _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
 
 LabelAnchor = Literal["bottom-left", "top-left"]
@@ -69,7 +76,7 @@ def _segments3(segments_mm: Array, z_mm: float) -> Array:
 class WallView:
     """Everything drawn in the 3D scene, and the clicks and drags on it."""
 
-    def __init__(self, server: viser.ViserServer, robot: RobotConfig) -> None:
+    def __init__(self, server: viser.ViserServer, robot: RobotConfig, plant: Plant) -> None:
         self._server = server
         self._scene = server.scene
         self.robot = robot
@@ -81,11 +88,12 @@ class WallView:
         self._markers: Any = None
         self._marker_count = -1
         self._labels: list[tuple[Any, LabelAnchor]] = []  # (handle, anchor)
+        self._plant_nodes: list[Any] = []
         self._scene.set_up_direction("+y")
         # No shadow maps: on a software renderer they cost more than the rest of the frame.
         self._scene.configure_default_lights(enabled=True, cast_shadow=False)
         self._set_camera()
-        self._draw_wall()
+        self._draw_wall(plant)
         self._draw_frame()
         self._workspace: Any = None
         self._live_platform, self._live_cables = self._add_platform(
@@ -110,13 +118,19 @@ class WallView:
         """Face the wall square on, the whole frame in view in a roughly square canvas."""
         w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
         centre = to_scene([w / 2, h / 2])
-        half_span_mm = 0.8 * max(w, h)  # the frame and its anchor labels, even in a narrow view
+        half_span_mm = self.half_span_mm
         distance = length_to_scene(half_span_mm / math.tan(math.radians(CAMERA_FOV_DEG) / 2))
         camera = self._server.initial_camera
         camera.fov = math.radians(CAMERA_FOV_DEG)
         camera.position = (float(centre[0]), float(centre[1]), distance)
         camera.look_at = (float(centre[0]), float(centre[1]), 0.0)
         camera.up = (0.0, 1.0, 0.0)
+
+    @property
+    def half_span_mm(self) -> float:
+        """Half the width the first view shows: the frame and its anchor labels, even in a
+        narrow view."""
+        return 0.8 * max(self.robot.frame_width_mm, self.robot.frame_height_mm)
 
     def home_camera(self) -> dict[str, Any]:
         """The camera every client starts with (and returns to on Reset View)."""
@@ -127,37 +141,49 @@ class WallView:
             "fov_rad": float(camera.fov),
         }
 
-    def _draw_wall(self) -> None:
+    def _draw_wall(self, plant: Plant) -> None:
+        """The station's wall around the frame: tubes where the plant file puts them, the
+        membrane, tube numbers, the elevation scale, the station's outline, and the click
+        target. Drawn again (``show_plant``) when the frame moves."""
         robot = self.robot
-        x_min, x_max, y_min, y_max = wall_extent_mm(robot)
-        radius = length_to_scene(robot.tube_diameter_mm / 2)
+        layout = wall_layout(plant, robot, self.half_span_mm)
+        self.layout = layout
+        for node in self._plant_nodes:
+            node.remove()
+        nodes: list[Any] = []
+        wall = layout.wall
+        x_min, x_max, y_min, y_max = layout.x_min, layout.x_max, layout.y_min, layout.y_max
+        radius = length_to_scene(wall.tube_od_mm / 2)
         height = length_to_scene(y_max - y_min)
         vertices, faces = cylinder_mesh(radius, height)
-        xs = tube_centres_x_mm(robot)
-        positions = to_scene(
-            np.stack([xs, np.full(xs.shape, y_min)], axis=1), tube_axis_z_mm(robot)
+        xs = layout.tube_x_mm
+        fin_z = tube_axis_z_mm(wall)
+        positions = to_scene(np.stack([xs, np.full(xs.shape, y_min)], axis=1), fin_z)
+        nodes.append(
+            self._scene.add_batched_meshes_simple(
+                "/wall/tubes",
+                vertices,
+                faces,
+                batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (xs.size, 1)),
+                batched_positions=positions,
+                batched_colors=colors.TUBE,
+                receive_shadow=False,
+                cast_shadow=False,
+            )
         )
-        self._scene.add_batched_meshes_simple(
-            "/wall/tubes",
-            vertices,
-            faces,
-            batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (xs.size, 1)),
-            batched_positions=positions,
-            batched_colors=colors.TUBE,
-            receive_shadow=False,
-            cast_shadow=False,
-        )
-        fin_z = tube_axis_z_mm(robot)
         fin_vertices, fin_faces = rectangle_mesh(x_min, x_max, y_min, y_max, fin_z)
-        self._scene.add_mesh_simple(
-            "/wall/membrane",
-            to_scene(fin_vertices[:, :2], fin_z),
-            fin_faces,
-            color=colors.MEMBRANE,
-            side="double",
-            cast_shadow=False,
-            receive_shadow=False,
+        nodes.append(
+            self._scene.add_mesh_simple(
+                "/wall/membrane",
+                to_scene(fin_vertices[:, :2], fin_z),
+                fin_faces,
+                color=colors.MEMBRANE,
+                side="double",
+                cast_shadow=False,
+                receive_shadow=False,
+            )
         )
+        nodes += self._draw_addressing(plant, layout)
         # The click target: a plane just behind the opaque membrane. viser outlines a
         # clickable node under the pointer; on a flat plane that outline covers all of it, so
         # a clickable map (or tube) tinted the whole feasible area. Behind the membrane, the
@@ -178,6 +204,71 @@ class WallView:
             receive_shadow=False,
         )
         self._click_target.on_click(self._on_wall_click)
+        nodes.append(self._click_target)
+        self._plant_nodes = nodes
+
+    def _draw_addressing(self, plant: Plant, layout: WallLayout) -> list[Any]:
+        """Tube numbers below the frame, the elevation scale left of it, the station."""
+        nodes: list[Any] = []
+        robot, station = self.robot, plant.station
+        below = TUBE_LABEL_Y_MM
+        for x, number in zip(
+            layout.tube_x_mm[layout.labelled], layout.tube_numbers[layout.labelled], strict=True
+        ):
+            nodes.append(
+                self._scene.add_label(
+                    f"/wall/tube_numbers/t{int(number)}",
+                    str(int(number)),
+                    position=tuple(to_scene([float(x), below], Z_MARKER_MM)),
+                    anchor="top-center",
+                )
+            )
+        scale_x = SCALE_X_MM
+        nodes.append(
+            self._scene.add_line_segments(
+                "/wall/elevation_scale/ticks",
+                _segments3(elevation_ticks_mm(layout, scale_x), Z_PATH_MM),
+                colors.SCALE,
+                thickness=length_to_scene(6.0),
+            )
+        )
+        for y, metres in zip(layout.elevation_y_mm, layout.elevation_m, strict=True):
+            nodes.append(
+                self._scene.add_label(
+                    f"/wall/elevation_scale/el{round(metres * 1000)}",
+                    f"EL {metres:.1f} m",
+                    position=tuple(to_scene([scale_x - TICK_MM - 10.0, float(y)], Z_MARKER_MM)),
+                    anchor="center-right",
+                )
+            )
+        nodes.append(
+            self._scene.add_line_segments(
+                "/station/outline",
+                _segments3(frame_outline_mm(robot), Z_PATH_MM),
+                colors.STATION,
+                thickness=length_to_scene(8.0),
+            )
+        )
+        nodes.append(
+            self._scene.add_label(
+                "/station/label",
+                f"station: {station.wall} wall, P1 at u {station.frame_origin_u_mm / 1000:.3f} m,"
+                f" EL {station.frame_origin_elevation_mm / 1000:.3f} m "
+                f"(tubes numbered every {layout.label_every})"
+                if layout.label_every > 1
+                else f"station: {station.wall} wall, P1 at u "
+                f"{station.frame_origin_u_mm / 1000:.3f} m, "
+                f"EL {station.frame_origin_elevation_mm / 1000:.3f} m",
+                position=tuple(to_scene([0.0, robot.frame_height_mm + 60.0], Z_MARKER_MM)),
+                anchor="bottom-left",
+            )
+        )
+        return nodes
+
+    def show_plant(self, plant: Plant) -> None:
+        """Draw the wall again around the frame's new station."""
+        with self._lock, self._server.atomic():
+            self._draw_wall(plant)
 
     def _draw_frame(self) -> None:
         robot = self.robot

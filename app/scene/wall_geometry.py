@@ -1,5 +1,6 @@
 """Geometry of the boiler wall and the robot, built with numpy (no viser here).
 
+The tubes are the plant's (``app.scene.plant_layout`` places them from the plant file).
 Everything is in wall millimetres (x right, y up, z out of the wall towards the viewer);
 ``app.scene.units`` converts to scene units. The membrane wall is a row of vertical tubes
 whose crowns sit ``TUBE_CLEARANCE_MM`` behind the plane z = 0 in which the platform and its
@@ -12,32 +13,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scene.colors import INFEASIBLE_RGBA, margin_colors
-from cdpr_core import RobotConfig, WorkspaceMap
+from cdpr_core import RobotConfig, Wall, WorkspaceMap
 
 Array = NDArray[np.float64]
 
 TUBE_CLEARANCE_MM = 15.0  # gap between the tube crowns and the cable plane
-WALL_BORDER_MM = 250.0  # how far the drawn wall extends beyond the frame
+WALL_BORDER_MM = 250.0  # the click target reaches half this far beyond the frame
 TUBE_SEGMENTS = 18
 
 
-def wall_extent_mm(robot: RobotConfig) -> tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) of the drawn wall, mm."""
-    b = WALL_BORDER_MM
-    return -b, robot.frame_width_mm + b, -b, robot.frame_height_mm + b
-
-
-def tube_centres_x_mm(robot: RobotConfig) -> Array:
-    """x of every tube axis across the drawn wall, one tube pitch apart, (n,) mm."""
-    x_min, x_max, _, _ = wall_extent_mm(robot)
-    pitch = robot.tube_pitch_mm
-    first = np.ceil(x_min / pitch) * pitch + pitch / 2
-    return np.arange(first, x_max - pitch / 2 + 1e-9, pitch)
-
-
-def tube_axis_z_mm(robot: RobotConfig) -> float:
+def tube_axis_z_mm(wall: Wall) -> float:
     """z of the tube axes: their crowns are TUBE_CLEARANCE_MM behind the plane z = 0."""
-    return -(TUBE_CLEARANCE_MM + robot.tube_diameter_mm / 2)
+    return -(TUBE_CLEARANCE_MM + wall.tube_od_mm / 2)
 
 
 def cylinder_mesh(

@@ -202,7 +202,11 @@ def plan_id_for(mission: Mission, robot: RobotConfig, station: Station | None = 
     and a plan made before the frame moved has another id than one made after."""
     content: dict[str, Any] = {
         "planner": PLANNER_VERSION,
-        "mission": mission.model_dump(mode="json", exclude={"robot"}, exclude_none=True),
+        # The file's version moves nothing: a version 1 file and the same mission saved as
+        # version 2 are the same plan (the scene's draft saves version 2).
+        "mission": mission.model_dump(
+            mode="json", exclude={"robot", "schema_version"}, exclude_none=True
+        ),
         "robot": robot.model_dump(mode="json", exclude={"notes"}),  # notes move nothing
     }
     if station is not None:

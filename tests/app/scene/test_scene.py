@@ -38,7 +38,11 @@ def test_a_click_on_the_wall_adds_a_waypoint_at_that_point(scene: Any, client: F
     waypoint = scene.state()["draft"]["waypoints"][0]
     assert math.hypot(waypoint["x_mm"] - 1234.5, waypoint["y_mm"] - 876.5) < 1e-6
     assert scene.state()["selected"] == 0
-    assert client.notes == []
+    # The message line says where on the wall it is; the label is its tube and elevation.
+    assert [(n.title, n.body) for n in client.notes] == [
+        ("Waypoint added", "rear · tube 82 · EL 32.377 m")
+    ]
+    assert waypoint["label"] == "tube 82 · EL 32.377 m"
 
 
 def test_a_click_outside_the_feasible_area_is_refused_with_the_reason(
@@ -57,7 +61,7 @@ def test_edits_from_the_panel_are_validated_and_undoable(scene: Any, client: Fak
     scene.edit_waypoint(client, "label", "tube 3")
     assert scene.state()["draft"]["waypoints"][0]["label"] == "tube 3"
     scene.undo(client)
-    assert scene.state()["draft"]["waypoints"][0]["label"] == "D1"
+    assert scene.state()["draft"]["waypoints"][0]["label"] == "tube 79 · EL 32.300 m"
     scene.redo(client)
     assert scene.state()["draft"]["waypoints"][0]["label"] == "tube 3"
     scene.set_profile(client, v_max_mm_s=-3.0)

@@ -6,28 +6,57 @@ import numpy as np
 import pytest
 
 from app.scene.colors import INFEASIBLE_RGBA, margin_colors, margin_legend_html
+from app.scene.plant_layout import label_every, wall_layout
 from app.scene.wall_geometry import (
     cable_segments_mm,
     cylinder_mesh,
     polyline_segments,
     sphere_mesh,
     tube_axis_z_mm,
-    tube_centres_x_mm,
-    wall_extent_mm,
     workspace_rgba,
 )
-from cdpr_core import RobotConfig, workspace_map
+from cdpr_core import Plant, RobotConfig, Station, wall_to_frame_mm, workspace_map
+
+from .conftest import ROOT
 
 
-def test_tubes_stand_one_pitch_apart_across_the_whole_wall(robot: RobotConfig) -> None:
-    xs = tube_centres_x_mm(robot)
-    x_min, x_max, _, _ = wall_extent_mm(robot)
-    assert np.diff(xs) == pytest.approx(np.full(xs.size - 1, robot.tube_pitch_mm))
-    assert xs[0] - robot.tube_pitch_mm / 2 >= x_min - 1e-9
-    assert xs[-1] + robot.tube_pitch_mm / 2 <= x_max + 1e-9
-    assert xs.size >= (robot.frame_width_mm // robot.tube_pitch_mm)
+def test_tubes_stand_where_the_plant_puts_them_around_the_frame(robot: RobotConfig) -> None:
+    plant = Plant.load(ROOT / "missions" / "plant.json", robot)
+    layout = wall_layout(plant, robot, half_span_mm=1600.0)
+    wall = plant.station_wall
+    xs = layout.tube_x_mm
+    assert np.diff(xs) == pytest.approx(np.full(xs.size - 1, wall.tube_pitch_mm))
+    # Three metres of wall on each side of the 2 m frame, every tube at its real axis.
+    assert (layout.x_min, layout.x_max) == (-3000.0, 5000.0)
+    assert (layout.y_min, layout.y_max) == (-3000.0, 4500.0)
+    expected = wall_to_frame_mm(plant, "rear", layout.tube_numbers, 32_000.0)[:, 0]
+    np.testing.assert_allclose(xs, expected, atol=1e-9)
+    assert xs[0] - wall.tube_od_mm / 2 >= layout.x_min and xs[-1] + wall.tube_od_mm / 2 <= 5000
+    # 76.2 mm at the first view is too narrow for a label on each: every fifth tube.
+    assert layout.label_every == 5
+    assert set(layout.tube_numbers[layout.labelled] % 5) == {0}
+    assert 90 in layout.tube_numbers[layout.labelled].tolist()
+    # The elevation scale every half metre, in metres of the plant datum.
+    assert layout.elevation_m[0] == 28.5 and layout.elevation_m[-1] == 36.0
+    np.testing.assert_allclose(layout.elevation_y_mm, layout.elevation_m * 1000 - 31_500)
     # The tube crowns stay behind the plane the platform moves in.
-    assert tube_axis_z_mm(robot) + robot.tube_diameter_mm / 2 < 0
+    assert tube_axis_z_mm(wall) + wall.tube_od_mm / 2 < 0
+
+
+def test_the_drawn_wall_stops_at_the_wall_edge(robot: RobotConfig) -> None:
+    plant = Plant.load(ROOT / "missions" / "plant.json", robot)
+    corner = plant.with_station(
+        Station(wall="rear", frame_origin_u_mm=1000, frame_origin_elevation_mm=8500), robot
+    )
+    layout = wall_layout(corner, robot, half_span_mm=1600.0)
+    assert (layout.x_min, layout.y_min) == (-1000.0, -500.0)  # the wall's left edge and bottom
+    assert layout.tube_numbers[0] == 1  # tube 1 is drawn, at the edge
+
+
+def test_wide_tubes_each_get_a_number(robot: RobotConfig) -> None:
+    plant = Plant.load(ROOT / "missions" / "plant.json", robot)
+    wall = plant.station_wall
+    assert label_every(wall.model_copy(update={"tube_pitch_mm": 200.0}), robot, 1600.0) == 1
 
 
 def _outward_fraction(vertices: np.ndarray, faces: np.ndarray, axis_mask: np.ndarray) -> float:

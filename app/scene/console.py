@@ -294,6 +294,7 @@ class Scene:
             "dispatch_blocked": None if self._dispatch_shown is None else self._dispatch_shown[0],
             "measured_points": 0 if self._watch is None else self._watch.trail_points,
             "replayed_points": 0 if self._view is None else self._view.replayed_points,
+            "wall_labels": None if self._view is None else self._view.wall_labels(),
         }
 
     # -- telling operators -------------------------------------------------------------------
@@ -405,8 +406,8 @@ class Scene:
             index = self.draft.add(x_mm, y_mm, label=default_label(plant, x_mm, y_mm))
         except DraftError as exc:
             raise DraftError(f"{where}: {exc}") from exc
-        self._select(index)
         self.tell(client, "Waypoint added", where)
+        self._select(index)
 
     @_action("Waypoint not moved")
     def edit_address(self, client: Any, tube: Any, elevation_m: Any) -> None:

@@ -20,7 +20,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from app.scene import colors
 from app.scene.plant_layout import (
-    TICK_MM,
     WallLayout,
     elevation_ticks_mm,
     frame_outline_mm,
@@ -58,7 +57,9 @@ SAME_PLACE_MM = 60.0  # waypoints this close would have overlapping labels
 MAX_LABELS = 100
 CAMERA_FOV_DEG = 50.0
 TUBE_LABEL_Y_MM = -70.0  # tube numbers just below the frame's bottom bar
-SCALE_X_MM = -90.0  # the elevation scale's ticks end here, left of the frame
+SCALE_X_MM = 60.0  # the elevation scale's ticks run from the frame's left edge to here
+SCALE_LABEL_X_MM = 70.0
+CORNER_LABEL_MM = 150.0  # no scale number this near the top or bottom (the P1..P4 labels)
 _LOOK_AT_WALL = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: OpenCV +z forward becomes -z
 
 LabelAnchor = Literal["bottom-left", "top-left"]
@@ -232,13 +233,18 @@ class WallView:
                 thickness=length_to_scene(6.0),
             )
         )
+        # The numbers stand just inside the frame's left edge (the keep-out band, where no
+        # waypoint goes), so the first view shows them; none beside the corner labels.
+        h = robot.frame_height_mm
         for y, metres in zip(layout.elevation_y_mm, layout.elevation_m, strict=True):
+            if 0 < y < CORNER_LABEL_MM or h - CORNER_LABEL_MM < y < h:
+                continue
             nodes.append(
                 self._scene.add_label(
                     f"/wall/elevation_scale/el{round(metres * 1000)}",
                     f"EL {metres:.1f} m",
-                    position=tuple(to_scene([scale_x - TICK_MM - 10.0, float(y)], Z_MARKER_MM)),
-                    anchor="center-right",
+                    position=tuple(to_scene([SCALE_LABEL_X_MM, float(y)], Z_MARKER_MM)),
+                    anchor="center-left",
                 )
             )
         nodes.append(
@@ -264,6 +270,16 @@ class WallView:
             )
         )
         return nodes
+
+    def wall_labels(self) -> dict[str, Any]:
+        """The tube numbers and elevation-scale texts drawn now (for the page and tests)."""
+        layout = self.layout
+        return {
+            "wall": layout.wall.name,
+            "tubes": [int(n) for n in layout.tube_numbers[layout.labelled]],
+            "label_every": layout.label_every,
+            "elevations": [f"EL {m:.1f} m" for m in layout.elevation_m],
+        }
 
     def show_plant(self, plant: Plant) -> None:
         """Draw the wall again around the frame's new station."""

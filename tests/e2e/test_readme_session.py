@@ -59,5 +59,9 @@ def test_the_readme_session_runs_twice_as_pasted(tmp_path: Path) -> None:
         assert run["state"] == "completed" and run["run_id"] == runs[-1]
         report = json.loads(lines[4])
         assert report["n_captured"] == 2
-        assert [d["label"] for d in report["defects"]] == ["tube 12", "tube 41"]
+        assert [d["label"] for d in report["defects"]] == ["crack", "bulge"]
+        # Both coordinate forms on every defect: the plant's and the frame's.
+        assert [(d["wall"], d["tube"]) for d in report["defects"]] == [("rear", 72), ("rear", 84)]
+        assert [d["elevation_mm"] for d in report["defects"]] == [32_400.0, 32_550.0]
+        assert [d["y_mm"] for d in report["defects"]] == [900.0, 1050.0]
     assert runs[0] != runs[1], "the second session got the first session's run back"

@@ -1,4 +1,5 @@
-"""Print a plan's summary for a mission file: ``python -m cdpr_core MISSION [--robot FILE]``."""
+"""Print a plan's summary for a mission file:
+``python -m cdpr_core MISSION [--robot FILE] [--plant FILE]``."""
 
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ from typing import Any
 from cdpr_core.errors import CdprError, PlanningError
 from cdpr_core.mission import Mission
 from cdpr_core.planner import Plan, plan_mission
+from cdpr_core.plant import Plant
 from cdpr_core.robot import RobotConfig
 
 DEFAULT_ROBOT = Path("missions/robot.json")
+DEFAULT_PLANT = Path("missions/plant.json")
 _LIMITS = (
     ("v_max_mm_s", "v_max", "mm/s"),
     ("a_max_mm_s2", "a_max", "mm/s^2"),
@@ -68,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
         help=f"robot file (default: the mission's, else "
         f"{DEFAULT_ROBOT} when present, else the built-in default)",
     )
+    parser.add_argument(
+        "--plant",
+        type=Path,
+        help=f"plant file: resolves tube + elevation waypoints at its station (default: "
+        f"{DEFAULT_PLANT} when the mission has such waypoints and it is present)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = parser.parse_args(argv)
     try:
@@ -76,7 +85,15 @@ def main(argv: list[str] | None = None) -> int:
         robot = RobotConfig.load(robot_path) if robot_path and robot_path.exists() else None
         if args.robot and robot is None:
             raise CdprError(f"{args.robot}: no such robot file")
-        plan = plan_mission(mission, robot)
+        plant_path = args.plant or (
+            DEFAULT_PLANT if any(w.in_tube_form for w in mission.waypoints) else None
+        )
+        plant = None
+        if plant_path is not None:
+            if not plant_path.exists():
+                raise CdprError(f"{plant_path}: no such plant file")
+            plant = Plant.load(plant_path, robot or mission.robot or RobotConfig())
+        plan = plan_mission(mission, robot, plant=plant)
     except PlanningError as exc:
         print(str(exc), file=sys.stderr)
         return 3

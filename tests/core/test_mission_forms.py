@@ -182,3 +182,22 @@ def test_a_tube_waypoint_without_the_plant_is_refused_in_words() -> None:
     mission = Mission.model_validate(_mission({"tube": 72, "elevation_mm": 32_500}))
     with pytest.raises(InputError, match=r"waypoints\.0\.tube: .*needs the plant file"):
         plan_mission(mission, ROBOT)
+
+
+def test_the_command_line_plans_a_tube_mission_with_the_plant(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from cdpr_core.__main__ import main
+
+    path = tmp_path / "m.json"
+    path.write_text(
+        json.dumps(_mission({"tube": 72, "elevation_mm": 32_400}, {"x_mm": 1381, "y_mm": 1050}))
+    )
+    plant = ["--robot", str(MISSIONS / "robot.json"), "--plant", str(MISSIONS / "plant.json")]
+    assert main([str(path), *plant, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["targets"][0]["tube"] == 72
+    path.write_text(
+        json.dumps(_mission({"tube": 140, "elevation_mm": 32_400}, {"x_mm": 1381, "y_mm": 1050}))
+    )
+    assert main([str(path), *plant]) == 2
+    assert "a station with frame_origin_u_mm = 8750" in capsys.readouterr().err

@@ -18,6 +18,7 @@ from fastapi import FastAPI
 from app.api import (
     docs,
     drive,
+    findings,
     health,
     missions,
     pages,
@@ -31,6 +32,7 @@ from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
 from app.drive.build import build_drive
+from app.findings.build import build_findings
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
@@ -68,7 +70,7 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
-    return Services(
+    services = Services(
         settings=settings,
         robot=robot,
         tokens=tokens,
@@ -88,6 +90,8 @@ def build_services(settings: Settings) -> Services:
         ),
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
     )
+    services.findings = build_findings(settings, services.dispatcher)
+    return services
 
 
 def stop_services(services: Services) -> None:
@@ -98,6 +102,8 @@ def stop_services(services: Services) -> None:
     services.plans.close()
     services.runs.close()
     services.idempotency.close()
+    if services.findings is not None:
+        services.findings.store.close()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -141,6 +147,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (
         health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
         plant_api.router,
+        findings.router,
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)
     app.include_router(pages.router)  # the operator page and the scene, not under /api/v1

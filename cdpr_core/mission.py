@@ -220,6 +220,7 @@ class ProfileSpec(BaseModel):
                 {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
                 {"kind": "time_optimal"},
                 {"kind": "s_curve", "v_max_mm_s": 200, "a_max_mm_s2": 133.33, "j_max_mm_s3": 500},
+                {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 200, "shaping": "zv"},
             ]
         },
     )
@@ -240,6 +241,12 @@ class ProfileSpec(BaseModel):
     )
     j_max_mm_s3: float | None = Field(
         None, gt=0, le=10_000_000, description="Platform jerk limit, mm/s^3 (s_curve only)"
+    )
+    shaping: Literal["zv", "zvd"] | None = Field(
+        None,
+        description="Input shaping of every segment, tuned to the lowest sway mode at its stop: "
+        "'zv' (half a sway period longer) or 'zvd' (a whole period, robust to a mistuned "
+        "frequency); absent: none (cdpr_core.shaping)",
     )
 
     @model_validator(mode="after")
@@ -274,6 +281,13 @@ class Mission(BaseModel):
     robot: RobotConfig | None = Field(
         None, description="The robot this mission was planned for (absent: the installation's)"
     )
+    work_order: str | None = Field(
+        None,
+        min_length=1,
+        max_length=64,
+        description="The maintenance system's order number (SAP PM, Maximo), quoted by the "
+        "runs, findings and reports of this mission",
+    )
 
     @field_validator("schema_version")
     @classmethod
@@ -302,10 +316,10 @@ class Mission(BaseModel):
                 )
         return waypoints
 
-    @field_validator("name")
+    @field_validator("name", "work_order")
     @classmethod
-    def _printable_name(cls, value: str) -> str:
-        return printable_text(value)
+    def _printable_name(cls, value: str | None) -> str | None:
+        return None if value is None else printable_text(value)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Mission:

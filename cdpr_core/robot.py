@@ -88,6 +88,17 @@ class RobotConfig(BaseModel):
     )
     home_x_mm: float = Field(1000.0, description="Home pose x (homing reference), mm")
     home_y_mm: float = Field(1000.0, description="Home pose y (homing reference), mm")
+    cable_axial_stiffness_n: float = Field(
+        1.5e5,
+        le=1e15,
+        description="EA of each driven cable (rope modulus times metallic area), N; a cable of "
+        "length L is a spring of EA / L. Default: 2 mm 7x19 steel wire rope (robot.json notes)",
+    )
+    sway_damping_ratio: float = Field(
+        0.02,
+        description="Damping of the platform's sway as a fraction of critical (0 < zeta < 1); "
+        "steel and fibre ropes are of the order of 0.01-0.03",
+    )
     camera: CameraSpec = Field(
         default_factory=CameraSpec,
         description="The inspection camera (absent: the default camera and lens)",
@@ -121,6 +132,32 @@ class RobotConfig(BaseModel):
             stacklevel=2,
         )
         return {k: v for k, v in data.items() if k not in MOVED_TO_PLANT}
+
+    @field_validator("cable_axial_stiffness_n")
+    @classmethod
+    def _stiff_cable(cls, value: float) -> float:
+        if value <= 0:
+            raise ValueError(
+                f"must be a positive axial stiffness EA in N, got {value:g}: a cable without "
+                "stiffness cannot hold the platform (about 1.5e5 N for a 2 mm steel rope)"
+            )
+        return value
+
+    @field_validator("sway_damping_ratio")
+    @classmethod
+    def _underdamped(cls, value: float) -> float:
+        if value <= 0:
+            raise ValueError(
+                f"must be above 0, got {value:g}: an undamped platform would sway for ever "
+                "(ropes give about 0.01-0.03)"
+            )
+        if value >= 1:
+            raise ValueError(
+                f"must be below 1, got {value:g}: the sway model assumes an underdamped "
+                "platform (1 is critical damping, where it no longer sways); ropes give about "
+                "0.01-0.03"
+            )
+        return value
 
     @model_validator(mode="after")
     def _geometry_is_possible(self) -> Self:

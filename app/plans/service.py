@@ -18,8 +18,17 @@ from typing import Any
 import numpy as np
 
 from app.errors import AppError, NotFoundError
+from app.plans.ordering import (
+    OrderingJob,
+    PlanProgress,
+    Progress,
+    RouteCache,
+    as_given_route,
+    check_order_request,
+)
 from app.plans.workers import PlanWorkers
-from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, Plant, RobotConfig, plan_id_for
+from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, Plant, RobotConfig, Station, plan_id_for
+from cdpr_core.routing import reordered_mission
 
 SAMPLE_COLUMNS = (
     "t_s", "x_mm", "y_mm", "vx_mm_s", "vy_mm_s",
@@ -52,6 +61,9 @@ class PlanService:
         # before it allocates their arrays.
         self.max_samples = max(1, cache_bytes // PLAN_BYTES_PER_SAMPLE)
         self._lock = threading.Lock()
+        self.progress = PlanProgress()  # fastest orders being sought, for REST and the scene
+        self._routes = RouteCache()
+        self._plan_routes = RouteCache()  # the route each recent plan was made in
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
@@ -73,6 +85,83 @@ class PlanService:
         self.remember(plan)
         return plan
 
+    # The order is part of what a plan is cached by: a fastest route is remembered by the
+    # mission as given and (closed), and its plan by the reordered mission's own plan_id.
+
+    def plan_ordered(
+        self,
+        mission: Mission,
+        order: str = "as_given",
+        closed: bool = False,
+        on_progress: Progress | None = None,
+    ) -> tuple[Plan, dict[str, Any]]:
+        """The plan of ``mission`` in ``order`` ("as_given" or "fastest") and the route:
+        ``order`` (indices into the given waypoints), ``time_saved_s`` and the rest of
+        RouteResult.to_dict(). InputError (422) for a bad order request. ``on_progress``
+        hears the fraction done while a fastest order is sought (as ``progress`` does)."""
+        check_order_request(mission, order, closed)
+        if order == "as_given":
+            plan = self.plan(mission)
+            return self._told(plan, as_given_route(mission, plan))
+        key = (plan_id_for(mission, self.robot, self._station()), closed)
+        route = self._routes.get(key)
+        if route is not None:
+            return self._told(self.plan(reordered_mission(mission, route["order"])), route)
+        job = self.progress.begin(mission)
+        try:
+            plan, found = self.workers.plan_ordered(
+                mission, self.max_samples, closed, self._hearing(job, on_progress), self.plant()
+            )
+        finally:
+            self.progress.end(job)
+        return self._keep_route(key, plan, found)
+
+    async def plan_ordered_async(
+        self, mission: Mission, order: str = "as_given", closed: bool = False
+    ) -> tuple[Plan, dict[str, Any]]:
+        """``plan_ordered`` for the event loop."""
+        check_order_request(mission, order, closed)
+        if order == "as_given":
+            plan = await self.plan_async(mission)
+            return self._told(plan, as_given_route(mission, plan))
+        key = (plan_id_for(mission, self.robot, self._station()), closed)
+        route = self._routes.get(key)
+        if route is not None:
+            reordered = reordered_mission(mission, route["order"])
+            return self._told(await self.plan_async(reordered), route)
+        job = self.progress.begin(mission)
+        try:
+            plan, found = await self.workers.plan_ordered_async(
+                mission, self.max_samples, closed, self._hearing(job, None), self.plant()
+            )
+        finally:
+            self.progress.end(job)
+        return self._keep_route(key, plan, found)
+
+    def _hearing(self, job: OrderingJob, also: Progress | None) -> Progress:
+        def heard(fraction: float) -> None:
+            self.progress.update(job, fraction)
+            if also is not None:
+                also(fraction)
+
+        return heard
+
+    def _keep_route(
+        self, key: tuple[str, bool], plan: Plan, route: dict[str, Any] | None
+    ) -> tuple[Plan, dict[str, Any]]:
+        assert route is not None  # the worker orders whenever closed is given
+        self.remember(plan)
+        self._routes.put(key, route)
+        return self._told(plan, route)
+
+    def _told(self, plan: Plan, route: dict[str, Any]) -> tuple[Plan, dict[str, Any]]:
+        self._plan_routes.put(plan.plan_id, route)
+        return plan, route
+
+    def route_of(self, plan_id: str) -> dict[str, Any] | None:
+        """The route the plan ``plan_id`` was last asked for in (None: not known)."""
+        return self._plan_routes.get(plan_id)
+
     def close(self) -> None:
         self.workers.close()
 
@@ -91,6 +180,10 @@ class PlanService:
             ):
                 _, evicted = self._cache.popitem(last=False)
                 self.cached_bytes -= plan_nbytes(evicted)
+
+    def _station(self) -> Station | None:
+        plant = self.plant()
+        return None if plant is None else plant.station
 
     def _cached(self, mission: Mission, plant: Plant | None) -> Plan | None:
         # Planning is deterministic: the same mission on the same robot at the same station

@@ -38,8 +38,10 @@ import anyio.to_thread
 
 from app.errors import WorkerStoppedError
 from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
+from app.plans.ordering import Progress, order_fastest, throttled
 from cdpr_core import Mission, Plan, PlanningError, Plant, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
+from cdpr_core.targets import resolve_waypoints
 
 _PARENT_POLL_S = 0.5
 _STOP_GRACE_S = 1.0  # close(): how long a worker may take to stop before it is killed
@@ -68,8 +70,10 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The worker's loop: (result path, mission, max_samples, hold_s, plant) in, "taken" and
-    then a short reply out, until None. The console names the path, so it knows what to delete."""
+    """The worker's loop: (result path, mission, max_samples, hold_s, closed, plant) in, "taken",
+    ("progress", fraction) while a fastest order is sought, then a short reply out, until
+    None. ``closed`` None plans as given; True or False orders the defects fastest first
+    (a closed or open route). The console names the path, so it knows what to delete."""
     _start_worker()
     while True:
         try:
@@ -78,12 +82,13 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
             return
         if request is None:
             return
-        path, mission, max_samples, hold_s, plant = request
+        path, mission, max_samples, hold_s, closed, plant = request
         try:
             conn.send(("taken", None))  # from here a death is this mission's failure
         except (OSError, EOFError):
             return
-        reply = _answer(Path(path), mission, robot, max_samples, hold_s, plant)
+        progress = throttled(lambda fraction: conn.send(("progress", fraction)))
+        reply = _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress, plant)
         try:
             conn.send(reply)
         except (OSError, EOFError):
@@ -98,10 +103,14 @@ def _answer(
     robot: RobotConfig,
     max_samples: int | None,
     hold_s: float,
+    closed: bool | None = None,
+    progress: Progress | None = None,
     plant: Plant | None = None,
 ) -> tuple[str, Any]:
+    route = None
     try:
-        plan, kind = plan_mission(mission, robot, max_samples=max_samples, plant=plant), "plan"
+        plan, route = plan_in_order(mission, robot, max_samples, closed, progress, plant)
+        kind = "plan"
     except PlanningError as exc:
         if exc.plan is None:
             return "error", exc
@@ -115,7 +124,26 @@ def _answer(
         return "unsent", f"{exc.strerror or exc} ({path.parent})"
     if hold_s:  # test hook: a window in which the file exists and no reply has gone
         time.sleep(hold_s)
-    return kind, None
+    return kind, route
+
+
+def plan_in_order(
+    mission: Mission,
+    robot: RobotConfig,
+    max_samples: int | None,
+    closed: bool | None,
+    progress: Progress | None,
+    plant: Plant | None,
+) -> tuple[Plan, dict[str, Any] | None]:
+    """The plan at ``plant``'s station, after the fastest order when ``closed`` is not None
+    (the order is sought on frame points: tube + elevation waypoints are resolved first)."""
+    route = None
+    if closed is not None:
+        if plant is not None:
+            frame = resolve_waypoints(mission, robot, plant)
+            mission = mission.model_copy(update={"waypoints": frame})
+        mission, route = order_fastest(mission, robot, closed, progress)
+    return plan_mission(mission, robot, max_samples=max_samples, plant=plant), route
 
 
 class _Worker:
@@ -126,11 +154,20 @@ class _Worker:
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def plan(self, mission: Mission, max_samples: int | None, plant: Plant | None = None) -> Plan:
+    def plan(
+        self,
+        mission: Mission,
+        max_samples: int | None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+        plant: Plant | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """The plan (and, for ``closed`` not None, the fastest route first), see _serve."""
         path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
             hold_s = self._owner.hold_result_s
-            kind, value = self._ask((str(path), mission, max_samples, hold_s, plant))
+            request = (str(path), mission, max_samples, hold_s, closed, plant)
+            kind, value = self._ask(request, progress)
             if kind == "error":
                 raise value
             if kind == "unsent":
@@ -144,15 +181,19 @@ class _Worker:
                 raise WorkerStoppedError(f"{_STOPPED} ({exc})") from exc
             if kind == "infeasible":
                 raise PlanningError(list(plan.violations), plan)
-            return plan
+            return plan, value
         finally:
             path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
 
-    def _ask(self, request: tuple[Any, ...]) -> tuple[str, Any]:
+    def _ask(self, request: tuple[Any, ...], progress: Progress | None) -> tuple[str, Any]:
         for _ in range(2):
             conn, process = self._running()
             if self._send(conn, request) and self._next(conn, process) == ("taken", None):
                 reply = self._next(conn, process)
+                while reply is not None and reply[0] == "progress":
+                    if progress is not None:
+                        progress(float(reply[1]))
+                    reply = self._next(conn, process)
                 if reply is None:  # it died with the mission: this mission's failure
                     self.stop(grace_s=0)
                     raise WorkerStoppedError(_STOPPED)
@@ -244,11 +285,23 @@ class PlanWorkers:
         """The plan of ``mission`` (at ``plant``'s station, when given); PlanningError
         (carrying the plan) when it is infeasible, PlanTooLargeError over ``max_samples``,
         WorkerStoppedError if the worker died."""
+        return self.plan_ordered(mission, max_samples, plant=plant)[0]
+
+    def plan_ordered(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+        plant: Plant | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan``, after ordering the defects fastest when ``closed`` is not None (an open
+        or closed route): the plan of the reordered mission and the route's figures."""
         if self.workers == 0:
-            return plan_mission(mission, self.robot, max_samples=max_samples, plant=plant)
+            return plan_in_order(mission, self.robot, max_samples, closed, progress, plant)
         worker = self._idle.get()
         try:
-            return worker.plan(mission, max_samples, plant)
+            return worker.plan(mission, max_samples, closed, progress, plant)
         finally:
             self._idle.put(worker)
 
@@ -260,12 +313,25 @@ class PlanWorkers:
         The wait happens on one of this pool's own threads (one per worker; later missions
         queue without a thread), not on the few that run request handlers.
         """
+        return (await self.plan_ordered_async(mission, max_samples, plant=plant))[0]
+
+    async def plan_ordered_async(
+        self,
+        mission: Mission,
+        max_samples: int | None = None,
+        closed: bool | None = None,
+        progress: Progress | None = None,
+        plant: Plant | None = None,
+    ) -> tuple[Plan, dict[str, Any] | None]:
+        """``plan_ordered`` for the event loop (see ``plan_async``)."""
         if self.workers == 0:
             return await anyio.to_thread.run_sync(
-                lambda: plan_mission(mission, self.robot, max_samples=max_samples, plant=plant)
+                lambda: self.plan_ordered(mission, max_samples, closed, progress, plant)
             )
-        waiting = self._waiting().submit(self.plan, mission, max_samples, plant)
-        return await asyncio.wrap_future(waiting)
+        future = self._waiting().submit(
+            self.plan_ordered, mission, max_samples, closed, progress, plant
+        )
+        return await asyncio.wrap_future(future)
 
     def close(self) -> None:
         """Stop every worker within a few seconds, busy or not, and remove the result files.

@@ -28,6 +28,7 @@ from app.api import (
     security_headers,
     telemetry,
 )
+from app.api import plant as plant_api
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
@@ -36,6 +37,7 @@ from app.findings.build import build_findings
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
+from app.plant import PlantService
 from app.runs import Dispatcher, RunStore
 from app.runs.captures import build_captures, camera_scene
 from app.runs.store import Retention
@@ -58,8 +60,9 @@ the `operator` role also writes, plans and moves the robot. Errors are
 def build_services(settings: Settings) -> Services:
     """Everything the console runs, from settings alone; the lifespan starts and stops it."""
     robot = RobotConfig.load(settings.robot_path)
-    # Files are checked before anything starts: a bad plant or ground truth names its field.
-    wall = camera_scene(settings) if settings.enable_camera else None
+    plant = PlantService(settings.plant_path, robot, settings.data_dir)  # a bad file: no start
+    # Files are checked before anything starts: a bad ground truth names its field.
+    wall = camera_scene(settings, plant.plant) if settings.enable_camera else None
     drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
@@ -71,7 +74,11 @@ def build_services(settings: Settings) -> Services:
             every_s=settings.telemetry_prune_every_s,
         ),
     )
-    cameras = None if wall is None else build_captures(settings, robot, runs, wall)
+    cameras = (
+        None
+        if wall is None
+        else build_captures(settings, robot, runs, wall, plant=lambda: plant.plant)
+    )
     services = Services(
         settings=settings,
         robot=robot,
@@ -82,10 +89,19 @@ def build_services(settings: Settings) -> Services:
             settings.plan_cache_size,
             PlanWorkers(robot, settings.plan_workers),
             cache_bytes=settings.plan_cache_bytes,
+            plant=lambda: plant.plant,
         ),
+        plant=plant,
         runs=runs,
         drive=drive,
-        dispatcher=Dispatcher(drive, runs, robot, clock=settings.clock, cameras=cameras),
+        dispatcher=Dispatcher(
+            drive,
+            runs,
+            robot,
+            clock=settings.clock,
+            cameras=cameras,
+            station=lambda: plant.station,
+        ),
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
         captures=cameras,
     )
@@ -147,7 +163,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_problem_handlers(app)
     for router in (
         health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
-        captures.router,
+        captures.router, plant_api.router,
         findings.router,
     ):  # fmt: skip
         app.include_router(router, prefix=API_PREFIX)

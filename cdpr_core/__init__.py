@@ -46,7 +46,7 @@ from cdpr_core.plant import (
     wall_to_frame_mm,
 )
 from cdpr_core.profiles import Profile, Trapezoid, equal_thirds, trapezoid
-from cdpr_core.robot import GRAVITY_MM_S2, RobotConfig
+from cdpr_core.robot import GRAVITY_MM_S2, MovedToPlantWarning, RobotConfig
 from cdpr_core.statics import (
     WorkspaceMap,
     driven_tensions_n,
@@ -61,6 +61,7 @@ from cdpr_core.stations import (
     reach_problem,
     stations_reaching,
 )
+from cdpr_core.targets import Target, resolve_waypoints, targets_of
 from cdpr_core.topp import TimeOptimalProfile, time_optimal, time_optimal_profiles
 
 __all__ = [
@@ -78,6 +79,7 @@ __all__ = [
     "KinematicsError",
     "Mission",
     "MissionFileError",
+    "MovedToPlantWarning",
     "Plan",
     "PlanTooLargeError",
     "PlanningError",
@@ -89,6 +91,7 @@ __all__ = [
     "Segment",
     "Station",
     "StationProposal",
+    "Target",
     "TimeOptimalProfile",
     "Trapezoid",
     "Violation",
@@ -116,9 +119,11 @@ __all__ = [
     "pose_problems",
     "propose_stations",
     "reach_problem",
+    "resolve_waypoints",
     "s_curve",
     "station_problems",
     "stations_reaching",
+    "targets_of",
     "tension_margin_n",
     "time_optimal",
     "time_optimal_profiles",

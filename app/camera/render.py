@@ -57,6 +57,7 @@ class WallScene:
     features: tuple[Feature, ...] = ()
     # Parallel to the first len(defect_ids) features: the ground truth's ids.
     defect_ids: tuple[str, ...] = field(default=())
+    truth: WallDefects | None = None  # what the scene was made of, to remake it elsewhere
 
     @classmethod
     def from_truth(cls, plant: Plant, truth: WallDefects) -> WallScene:
@@ -74,7 +75,17 @@ class WallScene:
             look=WallLook(wall, tuple(welds), truth.seed),
             features=tuple(features),
             defect_ids=tuple(d.id for d in defects),
+            truth=truth,
         )
+
+    def at(self, plant: Plant) -> WallScene:
+        """This scene with the frame where ``plant`` says it stands now (a station move,
+        perhaps to another wall): the same scene when nothing moved."""
+        if plant == self.plant:
+            return self
+        if self.truth is None:
+            return replace(self, plant=plant)
+        return WallScene.from_truth(plant, self.truth)
 
     @classmethod
     def load(cls, plant: Plant, path: str | os.PathLike[str] = DEFAULT_DEFECTS_FILE) -> WallScene:

@@ -24,7 +24,7 @@ from app.camera.render import WallScene
 from app.camera.storage import encode_png, store_png
 from app.errors import WorkerStoppedError
 from app.plans.workers import Send, SupervisedWorker, serve_requests, start_worker
-from cdpr_core import CameraSpec
+from cdpr_core import CameraSpec, Plant
 
 RENDER_NICENESS = 10  # added to the worker's nice value: a background job
 _STOPPED = (
@@ -41,10 +41,17 @@ def _serve(conn: Connection, scene: WallScene, camera: CameraSpec, data_dir: str
     # busy threads the scheduler serves the console first (docs/camera.md, the run bench).
     os.nice(RENDER_NICENESS)
 
-    def answer(request: tuple[NDArray[np.float64], Any, int], _send: Send) -> tuple[str, Any]:
-        poses, estimate, seed = request
+    seen = scene
+
+    def answer(
+        request: tuple[NDArray[np.float64], Any, int, Plant | None], _send: Send
+    ) -> tuple[str, Any]:
+        nonlocal seen
+        poses, estimate, seed, plant = request
         try:
-            image, capture = render_capture(scene, camera, poses, seed, estimate_mm=estimate)
+            if plant is not None:  # the frame's station when the exposure began
+                seen = seen.at(plant)
+            image, capture = render_capture(seen, camera, poses, seed, estimate_mm=estimate)
             name = store_png(data_dir, encode_png(image))
         except OSError as exc:  # a full or read-only data folder: said in words
             return "unstored", f"{exc.strerror or exc} ({data_dir})"
@@ -76,10 +83,11 @@ class RenderWorker:
         return None if process is None else process.pid
 
     def render(
-        self, poses_mm: NDArray[np.float64], estimate_mm: Any, seed: int
+        self, poses_mm: NDArray[np.float64], estimate_mm: Any, seed: int, plant: Plant | None = None
     ) -> tuple[str, dict[str, Any]]:
-        """(PNG name, metadata) of one capture; WorkerStoppedError or the render's own error."""
-        kind, value = self._worker.ask((poses_mm, estimate_mm, seed))
+        """(PNG name, metadata) of one capture, with the frame at ``plant``'s station (None:
+        the scene's own); WorkerStoppedError or the render's own error."""
+        kind, value = self._worker.ask((poses_mm, estimate_mm, seed, plant))
         if kind == "error":
             raise value
         if kind == "unstored":

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,7 @@ from app.plans.ordering import (
     check_order_request,
 )
 from app.plans.workers import PlanWorkers
-from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, RobotConfig, plan_id_for
+from cdpr_core import PLAN_BYTES_PER_SAMPLE, Mission, Plan, Plant, RobotConfig, Station, plan_id_for
 from cdpr_core.routing import reordered_mission
 
 SAMPLE_COLUMNS = (
@@ -45,8 +46,12 @@ class PlanService:
         cache_size: int = 16,
         workers: PlanWorkers | None = None,
         cache_bytes: int = 500_000_000,
+        plant: Callable[[], Plant | None] = lambda: None,
     ) -> None:
         self.robot = robot
+        # The plant at the frame's current station, read at each plan: a plan is made for
+        # the station the frame stands at when it is planned, and says so.
+        self.plant = plant
         self.workers = workers or PlanWorkers(robot, workers=0)
         self._cache: OrderedDict[str, Plan] = OrderedDict()
         self._size = cache_size
@@ -62,19 +67,21 @@ class PlanService:
 
     def plan(self, mission: Mission) -> Plan:
         """Plan (or fetch the cached plan of) ``mission``; PlanningError when infeasible."""
-        cached = self._cached(mission)
+        plant = self.plant()
+        cached = self._cached(mission, plant)
         if cached is not None:
             return cached
-        plan = self.workers.plan(mission, self.max_samples)
+        plan = self.workers.plan(mission, self.max_samples, plant)
         self.remember(plan)
         return plan
 
     async def plan_async(self, mission: Mission) -> Plan:
         """``plan`` for the event loop: no request thread waits while the worker plans."""
-        cached = self._cached(mission)
+        plant = self.plant()
+        cached = self._cached(mission, plant)
         if cached is not None:
             return cached
-        plan = await self.workers.plan_async(mission, self.max_samples)
+        plan = await self.workers.plan_async(mission, self.max_samples, plant)
         self.remember(plan)
         return plan
 
@@ -96,14 +103,14 @@ class PlanService:
         if order == "as_given":
             plan = self.plan(mission)
             return self._told(plan, as_given_route(mission, plan))
-        key = (plan_id_for(mission, self.robot), closed)
+        key = (plan_id_for(mission, self.robot, self._station()), closed)
         route = self._routes.get(key)
         if route is not None:
             return self._told(self.plan(reordered_mission(mission, route["order"])), route)
         job = self.progress.begin(mission)
         try:
             plan, found = self.workers.plan_ordered(
-                mission, self.max_samples, closed, self._hearing(job, on_progress)
+                mission, self.max_samples, closed, self._hearing(job, on_progress), self.plant()
             )
         finally:
             self.progress.end(job)
@@ -117,7 +124,7 @@ class PlanService:
         if order == "as_given":
             plan = await self.plan_async(mission)
             return self._told(plan, as_given_route(mission, plan))
-        key = (plan_id_for(mission, self.robot), closed)
+        key = (plan_id_for(mission, self.robot, self._station()), closed)
         route = self._routes.get(key)
         if route is not None:
             reordered = reordered_mission(mission, route["order"])
@@ -125,7 +132,7 @@ class PlanService:
         job = self.progress.begin(mission)
         try:
             plan, found = await self.workers.plan_ordered_async(
-                mission, self.max_samples, closed, self._hearing(job, None)
+                mission, self.max_samples, closed, self._hearing(job, None), self.plant()
             )
         finally:
             self.progress.end(job)
@@ -174,9 +181,15 @@ class PlanService:
                 _, evicted = self._cache.popitem(last=False)
                 self.cached_bytes -= plan_nbytes(evicted)
 
-    def _cached(self, mission: Mission) -> Plan | None:
-        # Planning is deterministic: the same mission on the same robot is the same plan.
-        return self._touch(plan_id_for(mission, self.robot))
+    def _station(self) -> Station | None:
+        plant = self.plant()
+        return None if plant is None else plant.station
+
+    def _cached(self, mission: Mission, plant: Plant | None) -> Plan | None:
+        # Planning is deterministic: the same mission on the same robot at the same station
+        # is the same plan.
+        station = None if plant is None else plant.station
+        return self._touch(plan_id_for(mission, self.robot, station))
 
     def _touch(self, plan_id: str) -> Plan | None:
         with self._lock:

@@ -43,8 +43,9 @@ import anyio.to_thread
 from app.errors import WorkerStoppedError
 from app.plans.handover import HandoverError, read_plan, result_folder, write_plan
 from app.plans.ordering import Progress, order_fastest, throttled
-from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission
+from cdpr_core import Mission, Plan, PlanningError, Plant, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
+from cdpr_core.targets import resolve_waypoints
 
 _PARENT_POLL_S = 0.5
 _STOP_GRACE_S = 1.0  # close(): how long a worker may take to stop before it is killed
@@ -101,16 +102,18 @@ def serve_requests(conn: Connection, answer: Callable[[Any, Send], tuple[str, An
 
 
 def _serve(conn: Connection, robot: RobotConfig) -> None:
-    """The planning worker: (result path, mission, max_samples, hold_s, closed) in,
+    """The planning worker: (result path, mission, max_samples, hold_s, closed, plant) in,
     ("progress", fraction) while a fastest order is sought, then a short reply out.
     ``closed`` None plans as given; True or False orders the defects fastest first (a
     closed or open route). The console names the path, so it knows what to delete."""
     start_worker()
 
-    def answer(request: tuple[str, Mission, int | None, float, bool | None], send: Send) -> Any:
-        path, mission, max_samples, hold_s, closed = request
+    def answer(
+        request: tuple[str, Mission, int | None, float, bool | None, Plant | None], send: Send
+    ) -> Any:
+        path, mission, max_samples, hold_s, closed, plant = request
         progress = throttled(lambda fraction: send(("progress", fraction)))
-        return _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress)
+        return _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress, plant)
 
     serve_requests(conn, answer)
 
@@ -123,12 +126,12 @@ def _answer(
     hold_s: float,
     closed: bool | None = None,
     progress: Progress | None = None,
+    plant: Plant | None = None,
 ) -> tuple[str, Any]:
     route = None
     try:
-        if closed is not None:
-            mission, route = order_fastest(mission, robot, closed, progress)
-        plan, kind = plan_mission(mission, robot, max_samples=max_samples), "plan"
+        plan, route = plan_in_order(mission, robot, max_samples, closed, progress, plant)
+        kind = "plan"
     except PlanningError as exc:
         if exc.plan is None:
             return "error", exc
@@ -143,6 +146,25 @@ def _answer(
     if hold_s:  # test hook: a window in which the file exists and no reply has gone
         time.sleep(hold_s)
     return kind, route
+
+
+def plan_in_order(
+    mission: Mission,
+    robot: RobotConfig,
+    max_samples: int | None,
+    closed: bool | None,
+    progress: Progress | None,
+    plant: Plant | None,
+) -> tuple[Plan, dict[str, Any] | None]:
+    """The plan at ``plant``'s station, after the fastest order when ``closed`` is not None
+    (the order is sought on frame points: tube + elevation waypoints are resolved first)."""
+    route = None
+    if closed is not None:
+        if plant is not None:
+            frame = resolve_waypoints(mission, robot, plant)
+            mission = mission.model_copy(update={"waypoints": frame})
+        mission, route = order_fastest(mission, robot, closed, progress)
+    return plan_mission(mission, robot, max_samples=max_samples, plant=plant), route
 
 
 class SupervisedWorker:
@@ -249,11 +271,13 @@ class _Worker(SupervisedWorker):
         max_samples: int | None,
         closed: bool | None = None,
         progress: Progress | None = None,
+        plant: Plant | None = None,
     ) -> tuple[Plan, dict[str, Any] | None]:
         """The plan (and, for ``closed`` not None, the fastest route first), see _serve."""
         path = self._owner.folder() / f"{self._owner.next_job()}.plan"
         try:
-            request = (str(path), mission, max_samples, self._owner.hold_result_s, closed)
+            hold_s = self._owner.hold_result_s
+            request = (str(path), mission, max_samples, hold_s, closed, plant)
             kind, value = self.ask(request, progress)
             if kind == "error":
                 raise value
@@ -293,10 +317,13 @@ class PlanWorkers:
         self._waiters: ThreadPoolExecutor | None = None
         self._jobs = itertools.count()
 
-    def plan(self, mission: Mission, max_samples: int | None = None) -> Plan:
-        """The plan of ``mission``; PlanningError (carrying the plan) when it is infeasible,
-        PlanTooLargeError over ``max_samples``, WorkerStoppedError if the worker died."""
-        return self.plan_ordered(mission, max_samples)[0]
+    def plan(
+        self, mission: Mission, max_samples: int | None = None, plant: Plant | None = None
+    ) -> Plan:
+        """The plan of ``mission`` (at ``plant``'s station, when given); PlanningError
+        (carrying the plan) when it is infeasible, PlanTooLargeError over ``max_samples``,
+        WorkerStoppedError if the worker died."""
+        return self.plan_ordered(mission, max_samples, plant=plant)[0]
 
     def plan_ordered(
         self,
@@ -304,27 +331,27 @@ class PlanWorkers:
         max_samples: int | None = None,
         closed: bool | None = None,
         progress: Progress | None = None,
+        plant: Plant | None = None,
     ) -> tuple[Plan, dict[str, Any] | None]:
         """``plan``, after ordering the defects fastest when ``closed`` is not None (an open
         or closed route): the plan of the reordered mission and the route's figures."""
         if self.workers == 0:
-            route = None
-            if closed is not None:
-                mission, route = order_fastest(mission, self.robot, closed, progress)
-            return plan_mission(mission, self.robot, max_samples=max_samples), route
+            return plan_in_order(mission, self.robot, max_samples, closed, progress, plant)
         worker = self._idle.get()
         try:
-            return worker.plan(mission, max_samples, closed, progress)
+            return worker.plan(mission, max_samples, closed, progress, plant)
         finally:
             self._idle.put(worker)
 
-    async def plan_async(self, mission: Mission, max_samples: int | None = None) -> Plan:
+    async def plan_async(
+        self, mission: Mission, max_samples: int | None = None, plant: Plant | None = None
+    ) -> Plan:
         """``plan`` for the event loop: no request thread waits for the worker.
 
         The wait happens on one of this pool's own threads (one per worker; later missions
         queue without a thread), not on the few that run request handlers.
         """
-        return (await self.plan_ordered_async(mission, max_samples))[0]
+        return (await self.plan_ordered_async(mission, max_samples, plant=plant))[0]
 
     async def plan_ordered_async(
         self,
@@ -332,13 +359,16 @@ class PlanWorkers:
         max_samples: int | None = None,
         closed: bool | None = None,
         progress: Progress | None = None,
+        plant: Plant | None = None,
     ) -> tuple[Plan, dict[str, Any] | None]:
         """``plan_ordered`` for the event loop (see ``plan_async``)."""
         if self.workers == 0:
             return await anyio.to_thread.run_sync(
-                lambda: self.plan_ordered(mission, max_samples, closed, progress)
+                lambda: self.plan_ordered(mission, max_samples, closed, progress, plant)
             )
-        future = self._waiting().submit(self.plan_ordered, mission, max_samples, closed, progress)
+        future = self._waiting().submit(
+            self.plan_ordered, mission, max_samples, closed, progress, plant
+        )
         return await asyncio.wrap_future(future)
 
     def close(self) -> None:

@@ -59,6 +59,7 @@ class _Exposure:
     t0_s: float  # drive time of the window's first cycle
     needed: int  # poses from the window's start to its end
     estimate_mm: tuple[float, float] | None
+    plant: Plant  # the frame's station when the window opened
     chunks: list[F64] = field(default_factory=list)
     have: int = 0
 
@@ -71,6 +72,7 @@ class _Job:
     estimate_mm: tuple[float, float] | None
     complete: bool
     pose_source: str
+    plant: Plant
 
 
 def capture_seed(run_id: str, waypoint: int) -> int:
@@ -89,10 +91,17 @@ class CaptureJobs:
     """Exposure windows, their rendering off the loop, and the run's capture rows."""
 
     def __init__(
-        self, store: RunStore, scene: WallScene, renderer: RenderWorker, data_dir: Path
+        self,
+        store: RunStore,
+        scene: WallScene,
+        renderer: RenderWorker,
+        data_dir: Path,
+        plant: Callable[[], Plant] | None = None,
     ) -> None:
         self.store = store
         self.scene = scene
+        # Where the frame stands now (app/plant): a station move moves what the camera sees.
+        self._plant = plant or (lambda: scene.plant)
         self.camera: CameraSpec = renderer.camera
         self.renderer = renderer
         self.data_dir = Path(data_dir)
@@ -110,7 +119,8 @@ class CaptureJobs:
         rate = trace.telemetry.control_rate_hz
         needed = max(1, round(self.camera.exposure_s * rate)) + 1
         estimate = _finite_xy(trace.position_mm[row])
-        self._open.append(_Exposure(run_id, defect, float(trace.t_s[row]), needed, estimate))
+        plant = self._plant()
+        self._open.append(_Exposure(run_id, defect, float(trace.t_s[row]), needed, estimate, plant))
         self.store.put_capture(run_id, int(defect["waypoint"]), "pending", _basics(defect))
         with self._idle:
             self._busy += 1
@@ -153,6 +163,7 @@ class CaptureJobs:
                 exposure.estimate_mm,
                 exposure.have >= exposure.needed,
                 source,
+                exposure.plant,
             )
         )
         self._start()
@@ -175,12 +186,12 @@ class CaptureJobs:
     def _render(self, job: _Job) -> None:
         waypoint = int(job.defect["waypoint"])
         name, metadata = self.renderer.render(
-            job.poses_mm, job.estimate_mm, capture_seed(job.run_id, waypoint)
+            job.poses_mm, job.estimate_mm, capture_seed(job.run_id, waypoint), job.plant
         )
         data = {
             **_basics(job.defect),
             **metadata,
-            **self._geometry(job.defect, metadata),
+            **self._geometry(job.defect, metadata, job.plant),
             "exposure_complete": job.complete,
             "pose_source": job.pose_source,
         }
@@ -192,14 +203,16 @@ class CaptureJobs:
             except Exception:  # noqa: BLE001  (a viewer's trouble is not the capture's)
                 log.exception("a capture listener failed")
 
-    def _geometry(self, defect: dict[str, Any], metadata: dict[str, Any]) -> dict[str, Any]:
+    def _geometry(
+        self, defect: dict[str, Any], metadata: dict[str, Any], plant: Plant
+    ) -> dict[str, Any]:
         """Where the target and the tube axes fall in the picture (for the page's large view)
         and the position error as a vector (true minus the sensors' estimate)."""
         s = self.camera.mm_per_px
         x, y = metadata["pose_mm"]
         tx, ty = defect["target_mm"]
-        wall = self.scene.plant.station_wall
-        u0 = self.scene.plant.station.frame_origin_u_mm
+        wall = plant.station_wall
+        u0 = plant.station.frame_origin_u_mm
         tubes = list(metadata["tubes"])
         axes_x = np.asarray(wall.tube_axis_u_mm(np.asarray(tubes, dtype=np.int64))) - u0
         estimate = metadata.get("estimate_mm")
@@ -302,22 +315,26 @@ def _basics(defect: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def camera_scene(settings: Settings) -> WallScene:
-    """The wall the console's camera sees: the plant and ground-truth files beside the robot
-    file (the operator's missions folder first, then the shipped examples), checked now, so
-    a bad file stops the start with its field named."""
-    plant = Plant.load(_beside(settings, "plant.json"))
+def camera_scene(settings: Settings, plant: Plant) -> WallScene:
+    """The wall the console's camera sees at ``plant``'s station: the ground-truth file
+    beside the robot file (the operator's missions folder first, then the shipped
+    examples), checked now, so a bad file stops the start with its field named."""
     return WallScene.load(plant, _beside(settings, "wall_defects.json"))
 
 
 def build_captures(
-    settings: Settings, robot: RobotConfig, store: RunStore, scene: WallScene
+    settings: Settings,
+    robot: RobotConfig,
+    store: RunStore,
+    scene: WallScene,
+    plant: Callable[[], Plant] | None = None,
 ) -> CaptureJobs:
-    """The camera of a console: its captures recorded in ``store``, rendered by one worker.
-    Captures a previous console left pending will never be rendered: they say so."""
+    """The camera of a console: its captures recorded in ``store``, rendered by one worker,
+    seeing the wall where ``plant()`` says the frame stands at each exposure. Captures a
+    previous console left pending will never be rendered: they say so."""
     store.fail_pending_captures(STOPPED_BEFORE_RENDERED)
     worker = RenderWorker(scene, robot.camera, settings.data_dir)
-    return CaptureJobs(store, scene, worker, settings.data_dir)
+    return CaptureJobs(store, scene, worker, settings.data_dir, plant)
 
 
 def _beside(settings: Settings, name: str) -> Path:

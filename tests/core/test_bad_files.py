@@ -43,12 +43,12 @@ def test_a_truncated_mission_file_is_refused_as_invalid_json(tmp_path: Path, cut
 # C2: a file from a newer console, with a field this one does not know
 def test_a_file_from_a_newer_console_says_to_update_first(tmp_path: Path) -> None:
     newer = json.loads(PAPER)
-    newer.update(schema_version=2, camera={"exposure_ms": 4})  # a field version 2 added
+    newer.update(schema_version=3, optics={"exposure_ms": 4})  # a field version 3 added
     with pytest.raises(MissionFileError) as info:
         _load(tmp_path, json.dumps(newer).encode())
     message = str(info.value)
     assert "schema_version" in message and "update the console to open it" in message
-    assert message.index("schema_version") < message.index("camera")  # the cause comes first
+    assert message.index("schema_version") < message.index("optics")  # the cause comes first
 
 
 # C3: hand-edited nonsense, one kind per row
@@ -129,7 +129,6 @@ def test_any_one_edit_of_a_robot_file_gives_a_possible_robot_or_says_why(edited:
         ("edge_margin_mm", 750.0, "edge_margin_mm .* leaves no workspace"),
         ("home_y_mm", 1450.0, r"home \(1000.0, 1450.0\) mm is outside the frame"),
         ("frame_height_mm", 0.0, "frame_height_mm: Input should be greater than 0"),
-        ("tube_diameter_mm", 80.0, "tube_diameter_mm .* exceeds tube_pitch_mm"),
     ],
 )
 def test_an_impossible_robot_file_names_the_field(

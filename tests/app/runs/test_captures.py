@@ -169,7 +169,9 @@ def test_a_capture_left_pending_by_a_stopped_console_is_failed_in_words_at_the_n
     defect = {"waypoint": 1, "label": "tube 7", "target_mm": [1500.0, 900.0], "dwell_s": 1.0}
     store.put_capture("r2", 1, "pending", defect)  # the window opened, then the console died
     settings = Settings(data_dir=tmp_path, api_tokens={"t": "operator"}, enable_scene=False)
-    jobs = build_captures(settings, robot, store, camera_scene(settings))
+    jobs = build_captures(
+        settings, robot, store, camera_scene(settings, Plant.load(MISSIONS / "plant.json"))
+    )
     try:
         (entry,) = jobs.listing("r2")
         assert entry["state"] == "failed" and entry["url"] is None

@@ -131,3 +131,31 @@ def test_a_wall_numbered_right_to_left_is_drawn_from_its_own_numbers(plant: Plan
     profile = image.mean(axis=0)
     half_pitch_px = int(38.1 / camera.mm_per_px)
     assert profile[630:651].mean() > profile[640 + half_pitch_px] + 30  # crown, then fin
+
+
+def test_a_station_move_moves_what_the_camera_sees(
+    demo_scene: WallScene, camera: CameraSpec
+) -> None:
+    """The frame moved 500 mm right and 200 mm up the wall: the same wall place is now at
+    a frame point 500 mm left and 200 mm down, and the picture of it is the same picture
+    (same seed); at the old frame point the camera sees other tubes."""
+
+    station = demo_scene.plant.station
+    moved = demo_scene.plant.model_copy(
+        update={
+            "station": station.model_copy(
+                update={
+                    "frame_origin_u_mm": station.frame_origin_u_mm + 500,
+                    "frame_origin_elevation_mm": station.frame_origin_elevation_mm + 200,
+                }
+            )
+        }
+    )
+    there = demo_scene.at(moved)
+    assert demo_scene.at(demo_scene.plant) is demo_scene
+    before, seen_before = render_capture(demo_scene, camera, [[1000.0, 700.0]], seed=5)
+    after, seen_after = render_capture(there, camera, [[500.0, 500.0]], seed=5)
+    assert np.array_equal(before, after)
+    assert seen_after.tubes == seen_before.tubes
+    elsewhere, _ = render_capture(there, camera, [[1000.0, 700.0]], seed=5)
+    assert np.abs(elsewhere.astype(int) - before.astype(int)).mean() > 5

@@ -4,7 +4,7 @@
 
 Starts the console on temporary folders and free loopback ports, stores and opens a
 mission written in tube + elevation form, clicks a defect on a fin, and saves
-``12_plant_wall.png``: the wall with its tube numbers (every fifth at this view), the
+``17_plant_wall.png``: the wall with its tube numbers (every fifth at this view), the
 elevation scale in metres, the station's outline and name, the waypoint list with tube
 and EL beside x/y, and the click's address in the message line. Asserts nothing.
 """
@@ -60,7 +60,7 @@ def main() -> None:
         wait_for("the mission", lambda: len(console.scene_state()["draft"]["waypoints"]) == 3)
         client.click_wall(1647.7, 1014.0)  # between tubes 87 and 88: on the fin
         wait_for("the click's words", lambda: console.scene_state()["message"])
-        shoot.shot("12_plant_wall", settle_s=2.5)
+        shoot.shot("17_plant_wall", settle_s=2.5)
         client.close()
 
 

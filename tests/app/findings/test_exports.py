@@ -24,7 +24,7 @@ from cdpr_core import Plant, RobotConfig
 
 from .conftest import OPERATOR, ROOT, VIEWER
 
-SCREENSHOT = ROOT / "docs" / "screenshots" / "14_report_pdf.png"
+SCREENSHOT = ROOT / "docs" / "screenshots" / "16_report_pdf.png"
 # CDPR_SCREENSHOTS=1 keeps the rendered page as the docs' screenshot (else only tmp_path).
 KEEP_SCREENSHOTS = os.environ.get("CDPR_SCREENSHOTS") == "1"
 HOSTILE = '=HYPERLINK("http://evil","x") Rißbildung ✓'

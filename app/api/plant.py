@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.deps import Operator, OperatorWho, ServicesDep, Viewer
 from app.api.schemas import Problem
 from app.plant.proposal import propose
 from app.plant.service import station_version
@@ -101,13 +101,16 @@ def get_plant(services: ServicesDep, _: Viewer, response: Response) -> PlantOut:
 def move_station(
     station: Station,
     services: ServicesDep,
-    _: Operator,
+    who: OperatorWho,
     response: Response,
     if_match: Annotated[
         str | None, Header(description="The version from GET /plant (ETag)")
     ] = None,
 ) -> PlantOut:
     moved = services.plant.move(station, if_match, services.dispatcher.while_no_run)
+    services.findings.store.record_action(
+        who.name, "station.move", moved.station.wall, moved.station.model_dump(mode="json")
+    )
     return _out(moved, response)
 
 

@@ -78,6 +78,10 @@ def test_a_move_is_recorded_kept_over_a_restart_and_never_written_to_the_plant_f
         r = _move(client, moved, version)
         assert r.status_code == 200, r.json()
         assert r.json()["station"] == moved and r.json()["version"] != version
+        actions = client.get("/api/v1/actions", headers=VIEWER).json()["actions"]
+        move = next(a for a in actions if a["action"] == "station.move")
+        assert move["who"] and move["who"] != OPERATOR["Authorization"].split()[-1]
+        assert move["data"]["frame_origin_u_mm"] == 6000.0
     with TestClient(create_app(settings)) as client:  # a restart
         assert client.get("/api/v1/plant", headers=VIEWER).json()["station"] == moved
     recorded = json.loads((settings.data_dir / "plant_station.json").read_text())

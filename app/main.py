@@ -105,7 +105,7 @@ def build_services(settings: Settings) -> Services:
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
         captures=cameras,
     )
-    services.findings = build_findings(settings, services.dispatcher)
+    services.findings = build_findings(settings, services.dispatcher, plant.plant)
     return services
 
 

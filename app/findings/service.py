@@ -70,10 +70,9 @@ class FindingService:
         report["started_by"] = (meta or {}).get("started_by")
         if self.plant is not None:
             report.setdefault("plant", self.plant.plant)
-            report.setdefault("station", self.plant.station.model_dump())
         findings = self.store.for_run(run_id) if run_id else {}
         for defect in report.get("defects", []):
-            defect.update(place_of(defect, self.plant))
+            defect.update(place_of(defect))
             defect.setdefault("capture", None)
             defect["finding"] = findings.get(defect["waypoint"])
             defect["previous_finding"] = self._previous(defect, run)

@@ -61,6 +61,9 @@ def build_report(
         "plan_id": info.plan_id,
         "mission_name": info.mission_name,
         "duration_planned_s": record["plan_summary"].get("duration_s"),
+        # Where the frame stood for this run (its plan's station; None: planned before
+        # stations were recorded), not where it stands today.
+        "station": record["plan_summary"].get("station"),
         "defects": defects,
         "n_defects": len(defects),
         "n_captured": sum(d["status"] == "captured" for d in defects),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,11 +34,26 @@ def client_at(app: FastAPI, address: tuple[str, int]) -> TestClient:
     return TestClient(app, base_url="http://127.0.0.1:8000", client=address)
 
 
+class SteppingClock:
+    """The throttle's clock, 10 ms later at each reading: the test's outcome cannot depend
+    on how fast a loaded machine answers 300 requests (the throttle itself is the real one)."""
+
+    def __init__(self) -> None:
+        self.now_s = time.monotonic()
+
+    def __call__(self) -> float:
+        self.now_s += 0.01
+        return self.now_s
+
+
 def test_300_wrong_tokens_get_429_after_the_threshold(app: FastAPI) -> None:
     guesser = client_at(app, GUESSER)
-    statuses = [
+    first = guesser.get("/api/v1/robot", headers={"Authorization": "Bearer guess-first"})
+    assert first.status_code == 401
+    app.state.auth_throttle._now = SteppingClock()
+    statuses = [first.status_code] + [
         guesser.get("/api/v1/robot", headers={"Authorization": f"Bearer guess-{i}"}).status_code
-        for i in range(300)
+        for i in range(299)
     ]
     assert statuses[:5] == [401] * 5  # the default: 5 wrong tokens are answered
     assert statuses[5] == 429

@@ -234,6 +234,5 @@ def continue_run(
         raise ConflictError("the drive cannot tell where the platform is: home it")
     mission, sources = continuation_mission(store.run_record(run_id), report, here)
     plan = plans.plan(mission)
-    run: RunInfo = dispatcher.dispatch(plan, move_to_start=True)
-    store.add_continuation(run.run_id, run_id, sources)
+    run: RunInfo = dispatcher.dispatch(plan, move_to_start=True, continues=(run_id, sources))
     return run

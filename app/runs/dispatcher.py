@@ -211,10 +211,16 @@ class Dispatcher:
 
     # --- dispatching and commands ----------------------------------------------------
 
-    def dispatch(self, plan: Plan, move_to_start: bool = True) -> RunInfo:
+    def dispatch(
+        self,
+        plan: Plan,
+        move_to_start: bool = True,
+        continues: tuple[str, list[int]] | None = None,
+    ) -> RunInfo:
         """Queue ``plan`` (the arrays the operator previewed) to run next; ConflictError in
         words when a run is active, the drive is not ready, or the platform is elsewhere and
-        ``move_to_start`` is False."""
+        ``move_to_start`` is False. ``continues``: the run this one continues and the source
+        waypoint of each defect (app/runs/continuation.py), stored with the run."""
         with self._lock:
             if self._active is not None:
                 run = self._active
@@ -263,7 +269,7 @@ class Dispatcher:
                 captures={d["sample"]: d for d in _defects(plan)},
             )
             self.store.create_run(
-                run.info(), plan.summary(), plan.mission.to_json(), _defects(plan)
+                run.info(), plan.summary(), plan.mission.to_json(), _defects(plan), continues
             )
             approach_words = (
                 f"; approach of {distance:.1f} mm from ({here[0]:.1f}, {here[1]:.1f}) mm first"

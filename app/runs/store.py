@@ -268,7 +268,11 @@ class RunStore:
         summary: dict[str, Any],
         mission_json: str,
         defects: list[dict[str, Any]],
+        continues: tuple[str, list[int]] | None = None,
     ) -> None:
+        """The run's row; with ``continues`` (the run it continues, and which of that run's
+        waypoints each of its defects is) the link too, in the same transaction: a crash
+        never leaves a continuation unlinked."""
         with self._lock:
             self._db.execute(
                 f"INSERT INTO runs ({_RUN_COLUMNS}, plan_summary, mission_json, defects) "
@@ -288,6 +292,16 @@ class RunStore:
                     _dumps(defects),
                 ),
             )
+            if continues is not None:
+                try:
+                    self._db.execute(
+                        "INSERT INTO run_continuations "
+                        "(run_id, continues, defect_sources, created_at) VALUES (?, ?, ?, ?)",
+                        (info.run_id, continues[0], _dumps(continues[1]), utc_now()),
+                    )
+                except sqlite3.IntegrityError:  # continued already: neither row is kept
+                    self._db.rollback()
+                    raise
             self._db.commit()
 
     def update_run(self, info: RunInfo) -> None:
@@ -460,16 +474,6 @@ class RunStore:
         return Decimation(run_id, rate_hz, before, after)
 
     # --- continuations (issue 15) -------------------------------------------------------
-
-    def add_continuation(self, run_id: str, continues: str, defect_sources: list[int]) -> None:
-        """Record that ``run_id`` continues ``continues``; a run is continued at most once."""
-        with self._lock:
-            self._db.execute(
-                "INSERT INTO run_continuations (run_id, continues, defect_sources, created_at) "
-                "VALUES (?, ?, ?, ?)",
-                (run_id, continues, _dumps(defect_sources), utc_now()),
-            )
-            self._db.commit()
 
     def continuation_links(self, run_ids: Sequence[str]) -> dict[str, dict[str, Any]]:
         """Per run id: ``continues``, ``continued_by`` (run ids or None) and

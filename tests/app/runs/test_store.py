@@ -178,3 +178,17 @@ def test_active_runs_left_by_a_dead_process_are_marked_interrupted(store: RunSto
     assert last["data"]["last_position_mm"] == [812.5, 1105.25]
     assert store.get_run("done").state is RunState.COMPLETED
     assert store.mark_interrupted() == []
+
+
+def test_a_continuation_is_stored_with_its_link_or_not_at_all(store: RunStore) -> None:
+    _create(store, "first", state=RunState.FAULTED)
+    info = _info("second")
+    store.create_run(info, {"plan_id": "p"}, '{"name": "m"}', [], continues=("first", [2, 3]))
+    links = store.continuation_links(["first", "second"])
+    assert links["first"]["continued_by"] == "second"
+    assert links["second"]["continues"] == "first" and links["second"]["defect_sources"] == [2, 3]
+    with pytest.raises(sqlite3.IntegrityError):  # "first" was continued already
+        store.create_run(_info("third"), {"plan_id": "p"}, '{"name": "m"}', [], ("first", [2]))
+    with pytest.raises(NotFoundError):
+        store.get_run("third")  # no run row left behind without its link
+    assert store.continuation_links(["first"])["first"]["continued_by"] == "second"

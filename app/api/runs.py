@@ -35,6 +35,11 @@ def _linked(services: Any, runs: list[Any]) -> list[RunOut]:
     return [_out(r, links[r.run_id]) for r in runs]
 
 
+def _linked_one(services: Any, run: Any) -> RunOut:
+    """One run with its links: every answer about a run carries them alike."""
+    return _linked(services, [run])[0]
+
+
 IdempotencyKey = Annotated[
     str | None,
     Header(
@@ -78,7 +83,7 @@ def create_run(
             if existing is not None:
                 response.headers["Location"] = f"/api/v1/runs/{existing}"
                 response.headers["Idempotent-Replayed"] = "true"  # the run of the first try
-                return _out(services.dispatcher.get_run(existing))
+                return _linked_one(services, services.dispatcher.get_run(existing))
         plan = services.plans.get(body.plan_id)
         run = services.dispatcher.dispatch(plan, move_to_start=body.move_to_start)
         work_order = body.work_order or plan.mission.work_order
@@ -92,7 +97,7 @@ def create_run(
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
     response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
-    return _out(run)
+    return _linked_one(services, run)
 
 
 @router.get("", response_model=RunList, summary="Runs, newest first", responses=ERRORS)
@@ -108,7 +113,7 @@ def list_runs(
 
 @router.get("/{run_id}", response_model=RunOut, summary="One run", responses=ERRORS)
 def get_run(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> RunOut:
-    return _linked(services, [services.dispatcher.get_run(run_id)])[0]
+    return _linked_one(services, services.dispatcher.get_run(run_id))
 
 
 @router.post(
@@ -137,7 +142,7 @@ def continue_stopped_run(
             if existing is not None:
                 response.headers["Location"] = f"/api/v1/runs/{existing}"
                 response.headers["Idempotent-Replayed"] = "true"
-                return _linked(services, [services.dispatcher.get_run(existing)])[0]
+                return _linked_one(services, services.dispatcher.get_run(existing))
         run = continue_run(
             run_id,
             dispatcher=services.dispatcher,
@@ -153,7 +158,7 @@ def continue_stopped_run(
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
     response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
-    return _linked(services, [run])[0]
+    return _linked_one(services, run)
 
 
 @router.post("/{run_id}/pause", response_model=RunOut, summary="Decelerate along the path and hold",
@@ -161,7 +166,7 @@ def continue_stopped_run(
 def pause_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
     run = services.dispatcher.pause(run_id)
     services.findings.store.record_action(who.name, "run.pause", run_id)
-    return _out(run)
+    return _linked_one(services, run)
 
 
 @router.post("/{run_id}/resume", response_model=RunOut, summary="Continue a paused run",
@@ -169,7 +174,7 @@ def pause_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> Run
 def resume_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
     run = services.dispatcher.resume(run_id)
     services.findings.store.record_action(who.name, "run.resume", run_id)
-    return _out(run)
+    return _linked_one(services, run)
 
 
 @router.post("/{run_id}/abort", response_model=RunOut,
@@ -178,7 +183,7 @@ def resume_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> Ru
 def abort_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> RunOut:
     run = services.dispatcher.abort(run_id)
     services.findings.store.record_action(who.name, "run.abort", run_id)
-    return _out(run)
+    return _linked_one(services, run)
 
 
 @router.get("/{run_id}/events", summary="State changes, faults and captures, in order",

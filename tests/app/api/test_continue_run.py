@@ -248,3 +248,16 @@ def test_a_run_of_the_file_in_a_closed_fastest_order_is_the_same_mission_as_the_
     assert _same_defects(file, closed) and _same_defects(closed, file)
     one_less = Mission.model_validate({**SIX, "waypoints": SIX["waypoints"][:-1]})
     assert not _same_defects(one_less, closed)
+
+
+def test_every_answer_about_a_run_carries_its_links(client: TestClient) -> None:
+    stopped = _faulted_mid_way(client)
+    r = _continue(client, stopped)
+    assert r.status_code == 202 and r.json()["continues"] == stopped
+    new = r.json()["run_id"]
+    paused = client.post(f"/api/v1/runs/{new}/pause", headers=OPERATOR)
+    if paused.status_code == 200:  # else it ended first on a fast machine
+        assert paused.json()["continues"] == stopped
+        aborted = client.post(f"/api/v1/runs/{new}/abort", headers=OPERATOR)
+        assert aborted.status_code == 200 and aborted.json()["continues"] == stopped
+    assert client.get(f"/api/v1/runs/{new}", headers=VIEWER).json()["continues"] == stopped

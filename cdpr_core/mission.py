@@ -73,6 +73,21 @@ PAPER_EXAMPLE: dict[str, Any] = {
 _FORM_FIELDS = frozenset({"x_mm", "y_mm", "wall", "tube", "across_mm", "elevation_mm"})
 
 
+def _absent_not_null_schema(schema: dict[str, Any]) -> None:
+    """The JSON Schema of a waypoint: each form's fields may be left out, never null (as
+    the model says: ``_absent_not_null``), so generated clients and fuzzers send no null."""
+    schema["examples"] = [
+        {"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"},
+        {"tube": 87, "elevation_mm": 32514, "dwell_s": 2.0},
+    ]
+    for name in _FORM_FIELDS:
+        field = schema["properties"][name]
+        kinds = [k for k in field.pop("anyOf", []) if k.get("type") != "null"]
+        if kinds:
+            field.update(kinds[0])
+        field.pop("default", None)
+
+
 class Waypoint(BaseModel):
     """A defect to visit: where, and how long the camera holds still there.
 
@@ -80,15 +95,7 @@ class Waypoint(BaseModel):
     (with optional ``wall`` and ``across_mm``), never both.
     """
 
-    model_config = ConfigDict(
-        **STRICT,
-        json_schema_extra={
-            "examples": [
-                {"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"},
-                {"tube": 87, "elevation_mm": 32514, "dwell_s": 2.0},
-            ]
-        },
-    )
+    model_config = ConfigDict(**STRICT, json_schema_extra=_absent_not_null_schema)
 
     x_mm: float | None = Field(
         None,

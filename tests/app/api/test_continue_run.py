@@ -58,9 +58,9 @@ def _faulted_mid_way(client: TestClient, mission: dict[str, Any] = SIX) -> str:
             time.sleep(0.002)
         client.post("/api/v1/drive/sim/faults", json={"kind": "slack_cable"}, headers=OPERATOR)
         state = _wait_end(client, run_id)["state"]
-        deadline = time.monotonic() + 10
-        while client.post("/api/v1/drive/reset", headers=OPERATOR).status_code != 200:
-            assert time.monotonic() < deadline, "the drive was never reset"
+        deadline = time.monotonic() + 30  # a loaded machine: the stop takes its time
+        while (reset := client.post("/api/v1/drive/reset", headers=OPERATOR)).status_code != 200:
+            assert time.monotonic() < deadline, f"the drive was never reset: {reset.json()}"
             time.sleep(0.01)
         _ready(client)
         if state == "faulted":

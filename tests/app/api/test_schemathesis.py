@@ -47,6 +47,10 @@ VALID_BUT_REFUSED = ["2xx", "401", "403", "404", "409", "412", "428", "429"]
 TAKE_A_MISSION = ["POST /api/v1/missions", "PUT /api/v1/missions/{name}", "POST /api/v1/plans"]
 # Filters with ranges: a lower bound above the upper one is refused (422, "Inverted range").
 TAKE_A_RANGE = ["GET /api/v1/findings", "GET /api/v1/findings.csv"]
+# Places on the plant's walls: a tube or elevation off the wall, or a frame sticking out of
+# it, is refused against the plant file (422, "Invalid input"), which JSON Schema cannot see.
+TAKE_A_PLACE = ["POST /api/v1/plant/stations", "PUT /api/v1/plant/station"]
+RULED = TAKE_A_MISSION + TAKE_A_RANGE + TAKE_A_PLACE
 RULE_TITLES = {
     "Inverted range",
     "Mission is infeasible",
@@ -87,7 +91,7 @@ CONFIG = schemathesis.Config.from_dict(
         "checks": {"positive_data_acceptance": {"expected-statuses": VALID_BUT_REFUSED}},
         "operations": [
             {
-                "include-name": TAKE_A_MISSION + TAKE_A_RANGE,
+                "include-name": RULED,
                 "checks": {
                     "positive_data_acceptance": {"expected-statuses": [*VALID_BUT_REFUSED, "422"]}
                 },
@@ -125,18 +129,35 @@ def rule_refusals_only(
     state: a model validator (pydantic's 'Value error, ...') or the planner."""
     if case.meta is None or not case.meta.generation.mode.is_positive:
         return None
-    if case.operation.label not in TAKE_A_MISSION + TAKE_A_RANGE:
+    if case.operation.label not in RULED:
         return None  # elsewhere positive_data_acceptance allows no 422 at all
     if response.status_code != 422:
         return None
     body = response.json()
     if body["title"] in RULE_TITLES:
         return True
-    reasons = [e["reason"] for e in body.get("errors") or []]
-    assert reasons and all(r.startswith("Value error") for r in reasons), (
-        f"{case.operation.label}: a schema-valid request got 422: {body['detail']}"
-    )
+    errors = body.get("errors") or []
+    assert errors and all(
+        e["reason"].startswith("Value error") or _whole_float_for_an_integer(case.body, e)
+        for e in errors
+    ), f"{case.operation.label}: a schema-valid request got 422: {body['detail']}"
     return True
+
+
+def _whole_float_for_an_integer(body: object, error: dict[str, str]) -> bool:
+    """JSON Schema's "integer" admits 87.0; the strict file models want 87 written as 87
+    (a documented choice: nothing is coerced). That refusal is a rule, not a bug."""
+    if error["reason"] != "Input should be a valid integer":
+        return False
+    value = body
+    for part in error["field"].split("."):
+        if isinstance(value, list) and part.isdigit() and int(part) < len(value):
+            value = value[int(part)]
+        elif isinstance(value, dict) and part in value:
+            value = value[part]
+        else:
+            return False
+    return isinstance(value, float) and value.is_integer()
 
 
 @schema.parametrize()

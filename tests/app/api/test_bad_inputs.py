@@ -23,12 +23,12 @@ from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from app.api.schemas import MISSION_NAME_PATTERN
 from app.main import build_services, create_app
-from app.missions.store import MissionNameError, validate_mission_name
+from app.missions.store import RESERVED, MissionNameError, validate_mission_name
 from app.settings import Settings
 from cdpr_core import MissionFileError
 
@@ -349,13 +349,14 @@ def test_the_console_refuses_to_start_on_an_impossible_robot_file(
     assert not settings.data_dir.exists(), "nothing is created before the robot file is read"
 
 
-@given(st.text(max_size=70))
+@given(st.text(max_size=70) | st.sampled_from([n.upper() for n in RESERVED]))
+@example("PLANT")  # reserved in any case, as 'robot' is
 def test_the_schema_pattern_is_the_stores_name_rule(name: str) -> None:
     try:
         validate_mission_name(name)
         valid = True
     except MissionNameError:
-        valid = name.lower() == "robot"  # reserved: well formed, but taken
+        valid = name.lower() in RESERVED  # reserved: well formed, but taken
     assert valid == bool(re.fullmatch(MISSION_NAME_PATTERN, name) and len(name) <= 64)
 
 

@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 from app.errors import ConflictError, NotFoundError
-from app.findings.place import place_of
 from app.findings.store import FindingStore
 from app.runs.report import build_report
 from cdpr_core import Plant
@@ -72,7 +71,6 @@ class FindingService:
             report.setdefault("plant", self.plant.plant)
         findings = self.store.for_run(run_id) if run_id else {}
         for defect in report.get("defects", []):
-            defect.update(place_of(defect))
             defect.setdefault("capture", None)
             defect["finding"] = findings.get(defect["waypoint"])
             defect["previous_finding"] = self._previous(defect, run)

@@ -49,6 +49,7 @@ ROBOT = RobotConfig(
     sensor_speed_max_mm_s=100_000.0,
     tension_min_n=0.0,
     tension_max_n=100_000.0,
+    servo_accel_headroom=0.0,  # the same limits as toppra's: the whole winch acceleration
 )
 CARTESIAN = {"v_max_mm_s": V_MAX, "a_max_mm_s2": A_MAX}
 KINDS = {

@@ -29,6 +29,7 @@ class _Check:
     bound: Literal["min", "max"]
     unit: str
     absolute: bool = False  # the limit is on |raw|
+    limit_source: str = ""  # where the limit comes from, when it is not a robot field as is
 
     def passes(self) -> bool:
         """Reductions only, no temporaries: the common case of a feasible plan stays cheap.
@@ -76,6 +77,12 @@ def _sample_checks(plan: Plan) -> list[_Check]:
     for col, name in ((0, "T2"), (1, "T3")):
         checks.append(_Check(f"{name}_min", name, tension[:, col], robot.tension_min_n, "min", "N"))
         checks.append(_Check(f"{name}_max", name, tension[:, col], robot.tension_max_n, "max", "N"))
+    headroom_words = (
+        f" (the winch's {robot.cable_accel_max_mm_s2:g} mm/s^2 less the "
+        f"{robot.servo_accel_headroom:.0%} servo_accel_headroom)"
+        if robot.servo_accel_headroom
+        else ""
+    )
     for col, name in ((1, "L2"), (2, "L3")):
         checks.append(
             _Check(f"{name}_speed", f"{name} cable speed", speed[:, col],
@@ -83,7 +90,8 @@ def _sample_checks(plan: Plan) -> list[_Check]:
         )  # fmt: skip
         checks.append(
             _Check(f"{name}_accel", f"{name} cable acceleration", accel[:, col],
-                   robot.cable_accel_max_mm_s2, "max", "mm/s^2", absolute=True)
+                   robot.planned_cable_accel_max_mm_s2, "max", "mm/s^2", absolute=True,
+                   limit_source=headroom_words)
         )  # fmt: skip
     for col, name in ((0, "L1"), (3, "L4")):
         checks.append(
@@ -149,7 +157,7 @@ def _runs(plan: Plan, check: _Check) -> list[Violation]:
             verb = "reaches" if check.bound == "max" else "falls to"
             what = (
                 f"{check.words} {verb} {value:.2f} {check.unit}, "
-                f"{side} {check.limit:g} {check.unit} {kind}"
+                f"{side} {check.limit:g} {check.unit} {kind}{check.limit_source}"
             )
         message = (
             f"{_where(plan, segment)}: {what}, at t = {t:.3f} s at ({x:.0f}, {y:.0f}) mm"

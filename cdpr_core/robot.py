@@ -80,6 +80,15 @@ class RobotConfig(BaseModel):
     cable_accel_max_mm_s2: float = Field(
         600.0, gt=0, le=1_000_000, description="Winch limit on |d2L/dt2| of L2 and L3, mm/s^2"
     )
+    servo_accel_headroom: float = Field(
+        0.1,
+        ge=0,
+        lt=0.5,
+        description="Fraction of cable_accel_max_mm_s2 that plans leave to the winch servo: "
+        "its position loop accelerates the cable beyond its setpoint's acceleration while it "
+        "catches up (up to 9 % with the simulated drive's tuning), and a servo clipped at the "
+        "winch limit falls behind",
+    )
     sensor_speed_max_mm_s: float = Field(
         1000.0, gt=0, le=100_000, description="String-pot limit on |dL/dt| of L1 and L4, mm/s"
     )
@@ -181,6 +190,11 @@ class RobotConfig(BaseModel):
         """Anchor positions P1..P4, shape (4, 2), mm."""
         w, h = self.frame_width_mm, self.frame_height_mm
         return np.array([[0.0, 0.0], [0.0, h], [w, h], [w, 0.0]])
+
+    @property
+    def planned_cable_accel_max_mm_s2(self) -> float:
+        """The cable acceleration a plan may use: the winch limit less the servo's headroom."""
+        return self.cable_accel_max_mm_s2 * (1.0 - self.servo_accel_headroom)
 
     @property
     def home_mm(self) -> NDArray[np.float64]:

@@ -180,8 +180,8 @@ def _screen(
     ok = (
         _within(speed[1], robot.cable_speed_max_mm_s)
         & _within(speed[2], robot.cable_speed_max_mm_s)
-        & _within(accel[1], robot.cable_accel_max_mm_s2)
-        & _within(accel[2], robot.cable_accel_max_mm_s2)
+        & _within(accel[1], robot.planned_cable_accel_max_mm_s2)
+        & _within(accel[2], robot.planned_cable_accel_max_mm_s2)
         & _within(speed[0], robot.sensor_speed_max_mm_s)
         & _within(speed[3], robot.sensor_speed_max_mm_s)
         & _within(tension[0], robot.tension_min_n, low=True)

@@ -176,7 +176,7 @@ class _Limits:
     def of(cls, robot: RobotConfig, v_max_mm_s: float | None, a_max_mm_s2: float | None) -> _Limits:
         return cls(
             robot.cable_speed_max_mm_s,
-            robot.cable_accel_max_mm_s2,
+            robot.planned_cable_accel_max_mm_s2,
             robot.sensor_speed_max_mm_s,
             robot.tension_min_n,
             robot.tension_max_n,

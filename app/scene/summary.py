@@ -13,7 +13,7 @@ from typing import Any
 from app.scene.draft import DraftState
 from app.scene.live import LiveState
 from app.scene.text import md_text
-from cdpr_core import Plan, Violation
+from cdpr_core import Plan, RobotConfig, Violation
 
 MAX_TABLE_ROWS = 60
 MAX_EVENTS = 30
@@ -78,7 +78,7 @@ def plan_summary_md(plan: Plan, stale: bool = False) -> str:
         f"| peak cable speed L2, L3 | {speed['L2']:.1f}, {speed['L3']:.1f} mm/s "
         f"(limit {robot.cable_speed_max_mm_s:g}) |",
         f"| peak cable accel. L2, L3 | {accel['L2']:.1f}, {accel['L3']:.1f} mm/s² "
-        f"(limit {robot.cable_accel_max_mm_s2:g}) |",
+        f"(limit {robot.planned_cable_accel_max_mm_s2:g}{_headroom_words(robot)}) |",
         f"| lowest tension margin | {s['lowest_tension_margin_n']:.2f} N |",
     ]
     if stale:
@@ -253,3 +253,13 @@ def events_md(label: str | None, events: Sequence[Mapping[str, Any]]) -> str:
         f" (last {len(shown)} of {len(events)})" if more else ""
     )
     return head + "\n\n" + "\n".join(f"- {event_words(e)}" for e in shown)
+
+
+def _headroom_words(robot: RobotConfig) -> str:
+    """The plans' acceleration limit is the winch's less what its servo needs to catch up."""
+    if not robot.servo_accel_headroom:
+        return ""
+    return (
+        f" of the winch's {robot.cable_accel_max_mm_s2:g}: "
+        f"{robot.servo_accel_headroom:.0%} kept for the servo"
+    )

@@ -43,8 +43,14 @@ WIDE = {
 
 @pytest.fixture
 def winch_robot() -> RobotConfig:
-    """Winch limits of the comparison (200 mm/s, 133.33 mm/s^2); nothing else binds."""
-    return RobotConfig(cable_speed_max_mm_s=200.0, cable_accel_max_mm_s2=133.33, **WIDE)
+    """Winch limits of the comparison (200 mm/s, 133.33 mm/s^2); nothing else binds, and
+    plans may use the whole acceleration limit (no servo headroom), as the solver did."""
+    return RobotConfig(
+        cable_speed_max_mm_s=200.0,
+        cable_accel_max_mm_s2=133.33,
+        servo_accel_headroom=0.0,
+        **WIDE,
+    )
 
 
 def _mission(points, profile, rate: float = 1000.0) -> Mission:

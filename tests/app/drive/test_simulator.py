@@ -7,7 +7,7 @@ import pytest
 
 from app.drive import DriveState, SimulatedDrive, SimulatorConfig
 from app.drive.winch import WinchPair
-from cdpr_core import RobotConfig, plan_mission
+from cdpr_core import ProfileSpec, RobotConfig, plan_mission
 
 from .conftest import events, line_plan, ready_drive, run, stack
 
@@ -148,3 +148,41 @@ def test_a_low_control_rate_is_stable(robot: RobotConfig) -> None:
     winch = WinchPair(robot, 10.0, np.array([1118.0, 1118.0]))
     response = winch.respond(np.full((50, 2), 1119.0), np.full(2, 1e9), np.full(2, 1e9))
     np.testing.assert_allclose(response.length_mm[-1], 1119.0, atol=1e-3)
+
+
+def _time_optimal_paper(robot: RobotConfig, paper_mission):
+    profiled = paper_mission.model_copy(update={"profile": ProfileSpec(kind="time_optimal")})
+    return plan_mission(profiled, robot)
+
+
+def _run_from_its_start(robot: RobotConfig, plan) -> tuple[SimulatedDrive, list[str], float]:
+    approach = line_plan(robot, (1000.0, 1000.0), tuple(plan.position_mm[0]), 200.0, 200.0)
+    drive = ready_drive(robot)
+    drive.stream_setpoints(approach.setpoints_mm[1:])
+    drive.stream_setpoints(plan.setpoints_mm)
+    drive.end_stream()
+    traces = run(drive, approach.t_s.size + plan.t_s.size + 500)
+    return drive, events(traces), float(np.abs(stack(traces, "following_error_mm")).max())
+
+
+def test_a_time_optimal_plan_leaves_the_servo_room_to_follow(robot, paper_mission) -> None:
+    """time_optimal rides the cable limits; the servo overshoots its setpoint's acceleration
+    while it catches up, so plans keep servo_accel_headroom of the winch limit free."""
+    plan = _time_optimal_paper(robot, paper_mission)
+    peak = np.abs(plan.cable_accel_mm_s2[:, 1:3]).max()
+    assert peak == pytest.approx(robot.planned_cable_accel_max_mm_s2, rel=1e-3)
+    assert peak < robot.cable_accel_max_mm_s2 * 0.91
+    drive, said, worst_error_mm = _run_from_its_start(robot, plan)
+    assert not [e for e in said if e.startswith("fault")], said
+    assert worst_error_mm < 1.0  # the 0.9 feed-forward's lag, never the 5 mm window
+    assert drive.state is DriveState.OPERATION_ENABLED
+
+
+def test_without_the_headroom_the_servo_falls_behind_and_faults(robot, paper_mission) -> None:
+    """Why the headroom exists: at the full winch limit the clipped servo loses the setpoint."""
+    greedy = robot.model_copy(update={"servo_accel_headroom": 0.0})
+    plan = _time_optimal_paper(greedy, paper_mission)
+    drive, said, worst_error_mm = _run_from_its_start(greedy, plan)
+    assert worst_error_mm > 5.0
+    assert any("following error" in e for e in said), said
+    assert drive.state is DriveState.FAULT

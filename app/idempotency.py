@@ -12,7 +12,7 @@ import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
-from app.errors import AppError, KeyReusedError
+from app.errors import InvalidFieldError, KeyReusedError
 
 MAX_KEY_LENGTH = 200
 
@@ -35,9 +35,8 @@ class IdempotencyStore:
     @staticmethod
     def check_key(key: str) -> str:
         if not key or len(key) > MAX_KEY_LENGTH or not key.isprintable():
-            raise AppError(
+            raise InvalidFieldError(
                 f"Idempotency-Key must be 1 to {MAX_KEY_LENGTH} printable characters",
-                status_override=422,
                 field="Idempotency-Key",
             )
         return key

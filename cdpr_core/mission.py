@@ -15,8 +15,10 @@ to frame x/y with the plant and the robot, once, when the mission is planned.
 
 from __future__ import annotations
 
+import json
 import os
-from typing import Any, Literal, Self
+from pathlib import Path
+from typing import Any, Literal, Self, get_args
 
 from pydantic import (
     BaseModel,
@@ -44,9 +46,10 @@ MAX_WAYPOINTS = 10_000
 # (and its squared distances would overflow); a point inside it but off the frame is an
 # infeasible mission, reported by the planner.
 MAX_COORDINATE_MM = 1_000_000.0
-PROFILE_KINDS = ("trapezoid", "equal_thirds", "s_curve", "time_optimal")
+ProfileKind = Literal["trapezoid", "equal_thirds", "s_curve", "time_optimal"]
+PROFILE_KINDS: tuple[ProfileKind, ...] = get_args(ProfileKind)
 # The limits each kind cannot do without; time_optimal takes its limits from the robot.
-_NEEDED_LIMITS = {
+NEEDED_LIMITS: dict[ProfileKind, tuple[str, ...]] = {
     "trapezoid": ("v_max_mm_s", "a_max_mm_s2"),
     "equal_thirds": ("v_max_mm_s", "a_max_mm_s2"),
     "s_curve": ("v_max_mm_s", "a_max_mm_s2", "j_max_mm_s3"),
@@ -54,20 +57,11 @@ _NEEDED_LIMITS = {
 }
 
 
-PAPER_EXAMPLE: dict[str, Any] = {
-    "schema_version": 1,
-    "name": "paper_example",
-    "waypoints": [
-        {"x_mm": 200, "y_mm": 1300, "label": "start"},
-        {"x_mm": 1800, "y_mm": 1250},
-        {"x_mm": 400, "y_mm": 1150},
-        {"x_mm": 1000, "y_mm": 700},
-        {"x_mm": 200, "y_mm": 700, "dwell_s": 2.0, "label": "tube 3"},
-        {"x_mm": 200, "y_mm": 1300, "label": "back at start"},
-    ],
-    "profile": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
-    "control_rate_hz": 1000,
-}  # the paper's loop (Hong & Tan 2020, section 5), with a dwell to show the field
+# The paper's loop (Hong & Tan 2020, section 5), as the examples folder ships it: the one
+# copy, also the example of the mission schema. It has no dwell, as the paper states none
+# (the README's 38.658 s depends on that).
+PAPER_EXAMPLE_PATH = Path(__file__).resolve().parents[1] / "missions" / "paper_example.json"
+PAPER_EXAMPLE: dict[str, Any] = json.loads(PAPER_EXAMPLE_PATH.read_text())
 
 
 _FORM_FIELDS = frozenset({"x_mm", "y_mm", "wall", "tube", "across_mm", "elevation_mm"})
@@ -233,7 +227,7 @@ class ProfileSpec(BaseModel):
         },
     )
 
-    kind: Literal["trapezoid", "equal_thirds", "s_curve", "time_optimal"] = Field(
+    kind: ProfileKind = Field(
         description="'trapezoid' (time-optimal for v_max, a_max), 'equal_thirds' (the paper's), "
         "'s_curve' (jerk-limited, time-optimal for v_max, a_max, j_max) or 'time_optimal' "
         "(fastest within the robot's cable and tension limits)"
@@ -259,7 +253,7 @@ class ProfileSpec(BaseModel):
 
     @model_validator(mode="after")
     def _limits_fit_the_kind(self) -> Self:
-        missing = [name for name in _NEEDED_LIMITS[self.kind] if getattr(self, name) is None]
+        missing = [name for name in NEEDED_LIMITS[self.kind] if getattr(self, name) is None]
         if missing:
             verb = "is" if len(missing) == 1 else "are"
             raise ValueError(f"{' and '.join(missing)} {verb} required for the {self.kind} profile")
@@ -345,3 +339,28 @@ class Mission(BaseModel):
 
     def to_json(self) -> str:
         return self.model_dump_json(indent=2, exclude_none=True)
+
+
+def field_bounds(model: type[BaseModel], name: str) -> tuple[float | None, float | None]:
+    """(lowest, highest) a field of ``model`` admits, read from its ``Field(ge/gt, le/lt)``,
+    so that an editor's ranges are the model's and never a copy (None: unbounded). A
+    strict bound (gt, lt) is reported as the value itself: the caller says "above"."""
+    low: float | None = None
+    high: float | None = None
+    for rule in model.model_fields[name].metadata:
+        for attr in ("ge", "gt"):
+            if getattr(rule, attr, None) is not None:
+                low = float(getattr(rule, attr))
+        for attr in ("le", "lt"):
+            if getattr(rule, attr, None) is not None:
+                high = float(getattr(rule, attr))
+    return low, high
+
+
+def max_length_of(model: type[BaseModel], name: str) -> int:
+    """The ``max_length`` of a text or list field of ``model``."""
+    for rule in model.model_fields[name].metadata:
+        length = getattr(rule, "max_length", None)
+        if length is not None:
+            return int(length)
+    raise ValueError(f"{model.__name__}.{name} has no max_length")

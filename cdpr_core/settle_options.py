@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cdpr_core.errors import CdprError, PlanningError
-from cdpr_core.mission import Mission
+from cdpr_core.mission import PROFILE_KINDS, Mission
 from cdpr_core.planner import plan_mission
 from cdpr_core.robot import RobotConfig
 from cdpr_core.settle import predict_settle
@@ -52,7 +52,7 @@ def _profiles(mission: Mission) -> list[dict[str, Any]]:
     spec.pop("shaping", None)
     v, a, j = spec.get("v_max_mm_s"), spec.get("a_max_mm_s2"), spec.get("j_max_mm_s3")
     out = [spec]
-    for kind in ("trapezoid", "equal_thirds", "s_curve", "time_optimal"):
+    for kind in PROFILE_KINDS:
         if kind == spec["kind"]:
             continue
         if kind == "time_optimal":

@@ -21,7 +21,7 @@ from app.api.deps import ServicesDep, Viewer
 from app.api.runs import RunIdPath
 from app.api.schemas import Problem
 from app.camera.storage import CaptureCorruptError, CaptureMissingError, encode_png, load_png
-from app.errors import AppError, NotFoundError
+from app.errors import InvalidFieldError, NotFoundError
 from app.services import Services
 
 router = APIRouter(prefix="/runs", tags=["runs"])
@@ -88,10 +88,9 @@ def capture_image(
         raise NotFoundError(f"the capture at waypoint {waypoint} has no picture: {why}")
     full_width = int(row["data"].get("width_px", 0))
     if width is not None and width > full_width:
-        raise AppError(
+        raise InvalidFieldError(
             f"width {width} px is wider than the picture ({full_width} px): ask for "
             f"{MIN_THUMBNAIL_PX}..{full_width}, or no width for the picture itself",
-            status_override=422,
             field="width",
         )
     etag = f'"{name}"' if width is None else f'"{name}-w{width}"'

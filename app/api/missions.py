@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Header, Path, Response, status
+from fastapi import APIRouter, Header, Path, Request, Response, status
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer
+from app.api.locations import location_of
 from app.api.schemas import (
     MISSION_NAME_MAX,
     MISSION_NAME_PATTERN,
@@ -15,8 +16,7 @@ from app.api.schemas import (
     MissionOut,
     Problem,
 )
-from app.errors import AppError
-from app.missions.store import MissionEntry, MissionNameError, validate_mission_name
+from app.missions.store import MissionEntry, validate_mission_name
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)}
@@ -31,10 +31,7 @@ NamePath = Annotated[
 
 
 def _checked(name: str) -> str:
-    try:
-        return validate_mission_name(name)
-    except MissionNameError as exc:
-        raise AppError(str(exc), status_override=422, field="name") from exc
+    return validate_mission_name(name)  # MissionNameError: the one 422 naming the field
 
 
 def _out(entry: MissionEntry, response: Response) -> MissionOut:
@@ -75,14 +72,18 @@ def list_missions(services: ServicesDep, _: Viewer) -> MissionList:
     responses=ERRORS,
 )
 def create_mission(
-    mission: MissionIn, services: ServicesDep, who: OperatorWho, response: Response
+    mission: MissionIn,
+    services: ServicesDep,
+    who: OperatorWho,
+    request: Request,
+    response: Response,
 ) -> MissionOut:
     _checked(mission.name)
     entry = services.missions.create(mission)
     services.findings.store.record_action(
         who.name, "mission.create", entry.name, {"version": entry.version}
     )
-    response.headers["Location"] = f"/api/v1/missions/{entry.name}"
+    response.headers["Location"] = location_of(request, "get_mission", name=entry.name)
     return _out(entry, response)
 
 

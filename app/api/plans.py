@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Path, Query, Response, status
+from fastapi import APIRouter, Header, Path, Query, Request, Response, status
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import Operator, ServicesDep, Viewer
+from app.api.locations import location_of
 from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
-from app.errors import AppError
+from app.errors import InvalidFieldError
+from app.missions.store import MissionNameError
 from app.plans.service import decimated_samples, samples_csv
 from cdpr_core import Plan
 
@@ -44,21 +46,24 @@ def plan_out(plan: Plan, route: dict[str, Any] | None = None) -> PlanOut:
     responses=ERRORS,
 )
 async def create_plan(
-    body: PlanRequest, services: ServicesDep, _: Operator, response: Response
+    body: PlanRequest, services: ServicesDep, _: Operator, request: Request, response: Response
 ) -> PlanOut:
     # Async so that a request waiting for the plan worker holds no request thread: those
     # are few (CDPR_REQUEST_THREADS), and the emergency stop may need one meanwhile.
     mission = body.mission
     if mission is None:
         assert body.mission_name is not None  # the model allows exactly one
-        entry = await run_in_threadpool(services.missions.get, body.mission_name)
+        try:
+            entry = await run_in_threadpool(services.missions.get, body.mission_name)
+        except MissionNameError as exc:  # the same refusal as POST /missions, this field
+            raise exc.at("mission_name") from exc
         if entry.mission is None:
-            raise AppError(
-                f"mission '{entry.name}' is not valid: {entry.error}", status_override=422
+            raise InvalidFieldError(
+                f"mission '{entry.name}' is not valid: {entry.error}", field="mission_name"
             )
         mission = entry.mission
     plan, route = await services.plans.plan_ordered_async(mission, body.order, body.closed)
-    response.headers["Location"] = f"/api/v1/plans/{plan.plan_id}"
+    response.headers["Location"] = location_of(request, "get_plan", plan_id=plan.plan_id)
     return await run_in_threadpool(plan_out, plan, route)
 
 

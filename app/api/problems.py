@@ -30,7 +30,6 @@ from app.api.schemas import (
 from app.api.security_headers import headers_for
 from app.errors import AppError
 from app.json_safe import json_safe
-from app.missions.store import MissionNameError
 from cdpr_core import CdprError, InputError, KinematicsError, PlanningError
 
 log = logging.getLogger("cdpr.api")
@@ -169,10 +168,6 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(CdprError)
     async def _engine(_: Request, exc: CdprError) -> JSONResponse:
         return problem(422, "Rejected by the planner", str(exc))
-
-    @app.exception_handler(MissionNameError)  # a name the store refuses, on any route
-    async def _mission_name(_: Request, exc: MissionNameError) -> JSONResponse:
-        return problem(422, "Invalid mission name", str(exc))
 
     @app.exception_handler(RequestValidationError)
     async def _request(request: Request, exc: RequestValidationError) -> JSONResponse:

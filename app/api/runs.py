@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Path, Query, Response, status
+from fastapi import APIRouter, Header, Path, Query, Request, Response, status
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer
+from app.api.locations import location_of
 from app.api.schemas import (
     IDEMPOTENCY_KEY_PATTERN,
     Problem,
@@ -61,6 +62,7 @@ def create_run(
     body: RunCreate,
     services: ServicesDep,
     who: OperatorWho,
+    request: Request,
     response: Response,
     idempotency_key: Annotated[
         str | None,
@@ -81,7 +83,7 @@ def create_run(
             key = store.check_key(idempotency_key)
             existing = store.find(key, fingerprint)
             if existing is not None:
-                response.headers["Location"] = f"/api/v1/runs/{existing}"
+                response.headers["Location"] = location_of(request, "get_run", run_id=existing)
                 response.headers["Idempotent-Replayed"] = "true"  # the run of the first try
                 return _linked_one(services, services.dispatcher.get_run(existing))
         plan = services.plans.get(body.plan_id)
@@ -96,7 +98,7 @@ def create_run(
         )
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
-    response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
+    response.headers["Location"] = location_of(request, "get_run", run_id=run.run_id)
     return _linked_one(services, run)
 
 
@@ -128,6 +130,7 @@ def continue_stopped_run(
     run_id: RunIdPath,
     services: ServicesDep,
     who: OperatorWho,
+    request: Request,
     response: Response,
     idempotency_key: IdempotencyKey = None,
     body: RunContinue | None = None,
@@ -140,7 +143,7 @@ def continue_stopped_run(
             key = store.check_key(idempotency_key)
             existing = store.find(key, fingerprint)
             if existing is not None:
-                response.headers["Location"] = f"/api/v1/runs/{existing}"
+                response.headers["Location"] = location_of(request, "get_run", run_id=existing)
                 response.headers["Idempotent-Replayed"] = "true"
                 return _linked_one(services, services.dispatcher.get_run(existing))
         run = continue_run(
@@ -157,7 +160,7 @@ def continue_stopped_run(
         findings.record_action(who.name, "run.continue", run.run_id, {"continues": run_id})
         if idempotency_key is not None:
             store.save(idempotency_key, fingerprint, run.run_id)
-    response.headers["Location"] = f"/api/v1/runs/{run.run_id}"
+    response.headers["Location"] = location_of(request, "get_run", run_id=run.run_id)
     return _linked_one(services, run)
 
 

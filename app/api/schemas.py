@@ -2,24 +2,18 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from app.drive import FaultKind
 from app.findings.vocabulary import WORK_ORDER_MAX, WORK_ORDER_PATTERN, work_order_text
-from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
+from app.missions.store import MISSION_NAME_MAX as MISSION_NAME_MAX
+from app.missions.store import MISSION_NAME_PATTERN as MISSION_NAME_PATTERN
+from app.missions.store import MISSION_NAME_RULE as MISSION_NAME_RULE
 from cdpr_core import Mission
+from cdpr_core.mission import PAPER_EXAMPLE
 
-PAPER_EXAMPLE: dict[str, Any] = json.loads(
-    (Path(__file__).resolve().parents[2] / "missions" / "paper_example.json").read_text()
-)
-MISSION_NAME_RULE = (
-    "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', starting "
-    "with a letter or digit, with no '..', no final '.' and no path separators"
-)
 # What the idempotency store accepts (printable, 1 to 200), as the schema can say it:
 # visible ASCII with no space at either end (HTTP strips those, leaving another key).
 IDEMPOTENCY_KEY_PATTERN = r"^[!-~]([ -~]*[!-~])?$"

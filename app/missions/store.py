@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from app.errors import ConflictError, NotFoundError, PreconditionError
+from app.errors import ConflictError, InvalidFieldError, NotFoundError, PreconditionError
 from cdpr_core import Mission, MissionFileError
 from cdpr_core._files import atomic_write_text
 
@@ -22,8 +22,12 @@ from cdpr_core._files import atomic_write_text
 # or digit first, then letters, digits, '_', '-' and single dots, never a dot last.
 MISSION_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]*(\.[A-Za-z0-9_-]+)*$"
 MISSION_NAME_MAX = 64
+# The rule in words: the one message for a name refused anywhere (REST, scene, files).
+MISSION_NAME_RULE = (
+    f"mission names are 1 to {MISSION_NAME_MAX} characters of letters, digits, '_', '.' and "
+    "'-', starting with a letter or digit, with no '..', no final '.' and no path separators"
+)
 _MISSION_NAME = re.compile(MISSION_NAME_PATTERN)
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")  # files list() looks at
 # robot.json, robot_compliant.json, plant.json, wall_defects.json: the files beside the
 # shipped examples.
 RESERVED = {
@@ -34,21 +38,30 @@ RESERVED = {
 }
 
 
-class MissionNameError(ValueError):
-    """A mission name that cannot be a file name here."""
+class MissionNameError(InvalidFieldError, ValueError):
+    """A mission name that cannot be a file name here (422 naming the field)."""
+
+    def __init__(self, reason: str, *, field: str = "name") -> None:
+        super().__init__(reason, field=field)
 
 
 def validate_mission_name(name: str) -> str:
     """1-64 of A-Z a-z 0-9 _ . -, starting with a letter or digit; no '..'; not 'robot',
     'plant' or 'wall_defects'."""
     if len(name) > MISSION_NAME_MAX or not _MISSION_NAME.fullmatch(name):
-        raise MissionNameError(
-            "mission names are 1 to 64 characters of letters, digits, '_', '.' and '-', "
-            "starting with a letter or digit, with no '..' and no path separators"
-        )
+        raise MissionNameError(MISSION_NAME_RULE)
     if name.lower() in RESERVED:
         raise MissionNameError(f"'{name}' is reserved for {RESERVED[name.lower()]}")
     return name
+
+
+def is_mission_name(name: str) -> bool:
+    """True when ``name`` passes the name rule (a file the store lists)."""
+    try:
+        validate_mission_name(name)
+    except MissionNameError:
+        return False
+    return True
 
 
 def version_of(raw: bytes) -> str:
@@ -126,9 +139,7 @@ class MissionStore:
     @staticmethod
     def _files(folder: Path) -> dict[str, Path]:
         return {
-            path.stem: path
-            for path in sorted(folder.glob("*.json"))
-            if path.stem.lower() not in RESERVED and NAME_PATTERN.fullmatch(path.stem)
+            path.stem: path for path in sorted(folder.glob("*.json")) if is_mission_name(path.stem)
         }
 
     def list(self) -> list[MissionEntry]:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from app.errors import AppError, NotFoundError
+from app.errors import InvalidFieldError, NotFoundError
 from app.plans.ordering import (
     OrderingJob,
     PlanProgress,
@@ -218,9 +218,8 @@ def plan_nbytes(plan: Plan) -> int:
 def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:
     """Columns of every k-th sample (k = control rate / rate_hz), always with the last one."""
     if not np.isfinite(rate_hz) or rate_hz <= 0 or rate_hz > plan.control_rate_hz:
-        raise AppError(
+        raise InvalidFieldError(
             f"rate_hz must be above 0 and at most the control rate {plan.control_rate_hz:g} Hz",
-            status_override=422,
             field="rate_hz",
         )
     step = max(1, round(plan.control_rate_hz / rate_hz))

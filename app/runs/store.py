@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.errors import AppError, NotFoundError
+from app.errors import InvalidFieldError, NotFoundError
 from app.json_safe import json_safe
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 
@@ -636,9 +636,8 @@ class RunStore:
         self.get_run(run_id)
         after_t_s, after_row = _after(cursor)
         if not 1 <= limit <= TELEMETRY_PAGE_MAX:
-            raise AppError(
+            raise InvalidFieldError(
                 f"limit must be from 1 to {TELEMETRY_PAGE_MAX:,} rows, not {limit:,}",
-                status_override=422,
                 field="limit",
             )
         query = (
@@ -678,9 +677,8 @@ def _after(cursor: str | None) -> tuple[float, int]:
     except ValueError:
         after = (math.nan, 0)
     if not math.isfinite(after[0]):
-        raise AppError(
+        raise InvalidFieldError(
             "cursor must be the next_cursor of a previous page, as given",
-            status_override=422,
             field="cursor",
         )
     return after

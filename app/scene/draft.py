@@ -10,32 +10,42 @@ from __future__ import annotations
 
 import math
 import threading
-import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from app.missions.store import MissionNameError, validate_mission_name
 from cdpr_core import MAX_WAYPOINTS, Mission, ProfileSpec, RobotConfig, Waypoint, pose_problems
+from cdpr_core.mission import NEEDED_LIMITS, field_bounds, max_length_of
+from cdpr_core.mission import PROFILE_KINDS as MISSION_PROFILE_KINDS
 
-PROFILE_KINDS: tuple[str, ...] = tuple(typing.get_args(ProfileSpec.model_fields["kind"].annotation))
+# Every limit below is the mission model's own (cdpr_core.mission), read from its fields:
+# the draft refuses in words what the model would refuse, and can never drift from it.
+PROFILE_KINDS: tuple[str, ...] = MISSION_PROFILE_KINDS
 # The limits each kind uses; time_optimal uses v_max and a_max only when asked to.
-KIND_LIMITS: dict[str, tuple[str, ...]] = {
-    "trapezoid": ("v_max_mm_s", "a_max_mm_s2"),
-    "equal_thirds": ("v_max_mm_s", "a_max_mm_s2"),
-    "s_curve": ("v_max_mm_s", "a_max_mm_s2", "j_max_mm_s3"),
-    "time_optimal": (),
+KIND_LIMITS: dict[str, tuple[str, ...]] = {kind: n for kind, n in NEEDED_LIMITS.items()}
+# name -> (words, unit) as the panel says them; the highest value is the model's.
+_LIMIT_WORDS: dict[str, tuple[str, str]] = {
+    "v_max_mm_s": ("v_max", "mm/s"),
+    "a_max_mm_s2": ("a_max", "mm/s^2"),
+    "j_max_mm_s3": ("j_max", "mm/s^3"),
 }
+
+
+def _highest(model: type[BaseModel], name: str) -> float:
+    high = field_bounds(model, name)[1]
+    assert high is not None, f"{model.__name__}.{name} has no upper bound"
+    return high
+
+
 # name -> (words, highest value, unit); every limit must be above 0
 LIMIT_RANGES: dict[str, tuple[str, float, str]] = {
-    "v_max_mm_s": ("v_max", 10_000.0, "mm/s"),
-    "a_max_mm_s2": ("a_max", 100_000.0, "mm/s^2"),
-    "j_max_mm_s3": ("j_max", 10_000_000.0, "mm/s^3"),
+    name: (words, _highest(ProfileSpec, name), unit) for name, (words, unit) in _LIMIT_WORDS.items()
 }
-DWELL_MAX_S = 3600.0
-LABEL_MAX = 100
+DWELL_MAX_S = _highest(Waypoint, "dwell_s")
+LABEL_MAX = max_length_of(Waypoint, "label")
 HISTORY_LIMIT = 500
 
 
@@ -71,7 +81,7 @@ class ProfileChoice:
     def to_spec(self) -> ProfileSpec:
         values = {name: float(getattr(self, name)) for name in self.used_limits()}
         try:
-            return ProfileSpec(kind=self.kind, **values)  # type: ignore[arg-type]
+            return ProfileSpec(kind=self.kind, **values)
         except ValidationError as exc:
             raise DraftError(f"the profile is not valid: {_words(exc)}") from exc
 
@@ -124,8 +134,8 @@ class DraftState:
         waypoints = tuple(
             DraftWaypoint(
                 label=w.label or "",
-                x_mm=float(w.x_mm),
-                y_mm=float(w.y_mm),
+                x_mm=float(w.frame_mm[0]),
+                y_mm=float(w.frame_mm[1]),
                 dwell_s=float(w.dwell_s),
             )
             for w in mission.waypoints
@@ -356,7 +366,7 @@ class Draft:
         try:
             clean = validate_mission_name(name.strip())
         except MissionNameError as exc:
-            raise DraftError(str(exc)) from exc
+            raise DraftError(exc.reason) from exc
         return self._edit(
             lambda state: (
                 state if state.name == clean else replace(state, name=clean, opened_version=None)

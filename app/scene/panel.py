@@ -14,7 +14,7 @@ import numpy as np
 import viser
 from numpy.typing import NDArray
 
-from app.scene.draft import PROFILE_KINDS, DraftState
+from app.scene.draft import DWELL_MAX_S, LIMIT_RANGES, PROFILE_KINDS, DraftState
 from app.scene.live import LiveState
 from app.scene.playback import SPEEDS
 from app.scene.plots import SCALES, PlotSpec, length_plot, speed_plot, tension_plot
@@ -134,7 +134,7 @@ class ControlPanel:
             # The plant's address of the point; typing either moves it to that tube axis.
             self.tube = gui.add_number("Tube", 0, min=0, max=1_000_000, step=1)
             self.elevation_m = gui.add_number("EL (m)", 0.0, step=0.001)
-            self.dwell_s = gui.add_number("Dwell (s)", 0.0, min=0.0, max=3600.0, step=0.1)
+            self.dwell_s = gui.add_number("Dwell (s)", 0.0, min=0.0, max=DWELL_MAX_S, step=0.1)
             self.up = gui.add_button("Move up", icon=viser.Icon.ARROW_UP)
             self.down = gui.add_button("Move down", icon=viser.Icon.ARROW_DOWN)
             self.delete = gui.add_button("Delete", icon=viser.Icon.TRASH, color="gray")
@@ -168,16 +168,25 @@ class ControlPanel:
         self.history.on_click(_from_client(self._on_history))
         with gui.add_folder("Profile"):
             self.kind = gui.add_dropdown("Profile", PROFILE_KINDS, initial_value="trapezoid")
-            self.v_max = gui.add_number("v_max (mm/s)", 200.0, min=1.0, max=10_000.0, step=1.0)
-            self.a_max = gui.add_number("a_max (mm/s²)", 200.0, min=1.0, max=100_000.0, step=1.0)
+            self.v_max = gui.add_number(
+                "v_max (mm/s)", 200.0, min=1.0, max=LIMIT_RANGES["v_max_mm_s"][1], step=1.0
+            )
+            self.a_max = gui.add_number(
+                "a_max (mm/s²)", 200.0, min=1.0, max=LIMIT_RANGES["a_max_mm_s2"][1], step=1.0
+            )
             self.j_max = gui.add_number(
-                "j_max (mm/s³)", 2000.0, min=1.0, max=10_000_000.0, step=10.0, visible=False
+                "j_max (mm/s³)",
+                2000.0,
+                min=1.0,
+                max=LIMIT_RANGES["j_max_mm_s3"][1],
+                step=10.0,
+                visible=False,
             )
             self.platform_limits = gui.add_checkbox(
                 "Limit platform too", False, visible=False, hint="time_optimal: use v_max, a_max"
             )
             self.dwell_default = gui.add_number(
-                "Default dwell (s)", 2.0, min=0.0, max=3600.0, step=0.5
+                "Default dwell (s)", 2.0, min=0.0, max=DWELL_MAX_S, step=0.5
             )
         self.kind.on_update(_from_client(lambda c: actions.set_profile(c, kind=self.kind.value)))
         self.v_max.on_update(

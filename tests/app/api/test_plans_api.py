@@ -6,6 +6,7 @@ import csv
 import io
 import json
 
+import pytest
 from fastapi.testclient import TestClient
 
 from .conftest import OPERATOR, ROOT, VIEWER
@@ -74,8 +75,30 @@ def test_a_reserved_name_to_plan_is_refused_in_words(client: TestClient) -> None
     for name in ("robot", "Robot"):
         r = client.post("/api/v1/plans", json={"mission_name": name}, headers=OPERATOR)
         assert r.status_code == 422, r.text
-        assert r.json()["title"] == "Invalid mission name"
+        assert r.json()["title"] == "Invalid request"
         assert "reserved for the robot file" in r.json()["detail"]
+        assert r.json()["errors"][0]["field"] == "mission_name"
+
+
+@pytest.mark.parametrize("name", ["robot", "PLANT", "a..b", "-dash", "a/b"])
+def test_a_bad_mission_name_gets_the_same_422_on_missions_and_plans(
+    client: TestClient, name: str
+) -> None:
+    """One refusal of one name, whichever route and layer (the model's pattern or the store's
+    reserved names) finds it: the same title and reason, under each request's own field."""
+    mission = {**PAPER, "name": name}
+    stored = client.post("/api/v1/missions", json=mission, headers=OPERATOR)
+    planned = client.post("/api/v1/plans", json={"mission_name": name}, headers=OPERATOR)
+    assert stored.status_code == planned.status_code == 422, (stored.text, planned.text)
+    assert stored.json()["title"] == planned.json()["title"] == "Invalid request"
+    [stored_error] = stored.json()["errors"]
+    [planned_error] = planned.json()["errors"]
+    assert (stored_error["field"], planned_error["field"]) == ("name", "mission_name")
+    assert stored_error["reason"] == planned_error["reason"]
+    assert (
+        "reserved" in stored_error["reason"]
+        or "mission names are 1 to 64" in (stored_error["reason"])
+    )
 
 
 def test_a_mission_in_metres_is_warned_about_in_the_refusal(client: TestClient) -> None:

@@ -36,6 +36,7 @@ from app.scene.addressing import addresses, default_label, frame_of, in_frame_fo
 from app.scene.camera_feed import CameraFeed
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
+from app.scene.errors import SceneError
 from app.scene.live import LiveFeed, LiveState
 from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
@@ -50,7 +51,6 @@ from app.scene.summary import (
     run_label,
     waypoint_table_md,
 )
-from app.scene.units import ClickError
 from app.scene.view import WallView
 from app.scene.watch import RunWatch
 from app.scene.who import operator_of
@@ -87,6 +87,14 @@ def client_html_path() -> Path:
     return Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 
 
+def inside_error_words(exc: BaseException) -> str:
+    """What the operator reads when an action failed inside the console (not a refusal)."""
+    return (
+        f"something went wrong inside the console ({type(exc).__name__}): the action did not "
+        "finish; the console's log has the details"
+    )
+
+
 def _action(
     title: str,
 ) -> Callable[
@@ -101,17 +109,15 @@ def _action(
         def run(self: Scene, client: Any, *args: P.args, **kwargs: P.kwargs) -> None:
             try:
                 method(self, client, *args, **kwargs)
-            except (DraftError, ClickError) as exc:
+            except SceneError as exc:  # the scene's own refusals (app/scene/errors.py)
                 self.tell(client, title, str(exc), "yellow")
             except AppError as exc:
                 self.tell(client, title, exc.detail, "red")
             except CdprError as exc:
                 self.tell(client, title, str(exc), "red")
-            except ValueError as exc:
-                self.tell(client, title, str(exc), "yellow")
-            except Exception:
+            except Exception as exc:  # a fault inside, never a refusal: the log says where
                 log.exception("scene action %r failed", title)
-                self.tell(client, title, "the console hit an unexpected error; see its log", "red")
+                self.tell(client, title, inside_error_words(exc), "red")
 
         return run
 

@@ -17,6 +17,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from app.missions.store import MissionNameError, validate_mission_name
+from app.scene.errors import SceneError
 from cdpr_core import MAX_WAYPOINTS, Mission, ProfileSpec, RobotConfig, Waypoint, pose_problems
 from cdpr_core.mission import NEEDED_LIMITS, field_bounds, max_length_of
 from cdpr_core.mission import PROFILE_KINDS as MISSION_PROFILE_KINDS
@@ -49,7 +50,7 @@ LABEL_MAX = max_length_of(Waypoint, "label")
 HISTORY_LIMIT = 500
 
 
-class DraftError(ValueError):
+class DraftError(SceneError):
     """An edit of the draft that was refused; the message says why."""
 
 

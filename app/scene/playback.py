@@ -16,9 +16,15 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from app.scene.errors import SceneError
 from cdpr_core import Plan
 
 Array = NDArray[np.float64]
+
+
+class PlaybackError(SceneError):
+    """A playback request refused (an unknown speed, a time that is not a number)."""
+
 
 SPEEDS: dict[str, float] = {"1x": 1.0, "4x": 4.0, "16x": 16.0}
 FRAME_RATE_HZ = 30.0
@@ -104,13 +110,13 @@ class Player:
 
     def set_speed(self, name: str) -> None:
         if name not in SPEEDS:
-            raise ValueError(f"unknown speed '{name}': choose one of {', '.join(SPEEDS)}")
+            raise PlaybackError(f"unknown speed '{name}': choose one of {', '.join(SPEEDS)}")
         with self._lock:
             self.speed = SPEEDS[name]
 
     def seek(self, t_s: float) -> float:
         if not math.isfinite(t_s):
-            raise ValueError(f"the time must be a finite number of seconds, got {t_s}")
+            raise PlaybackError(f"the time must be a finite number of seconds, got {t_s}")
         with self._lock:
             self.t_s = min(max(float(t_s), 0.0), self.duration_s)
             t = self.t_s

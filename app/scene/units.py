@@ -11,12 +11,14 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from app.scene.errors import SceneError
+
 Array = NDArray[np.float64]
 
 MM_PER_UNIT = 1000.0
 
 
-class ClickError(ValueError):
+class ClickError(SceneError):
     """A click that does not name a point on the wall, in words."""
 
 

@@ -234,3 +234,38 @@ def test_a_run_that_ended_is_told_once_while_the_drive_comes_to_rest(
     for _ in range(5):
         scene._feed.poll_once()
     assert told.count("Run aborted") == 1
+
+
+def test_an_unexpected_error_inside_an_action_is_logged_and_told_as_such(
+    scene: Any, client: FakeClient, services: Any, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A ValueError from deep inside (here the dispatcher) is a fault, not a refusal: it is
+    logged with its traceback and the operator reads that something went wrong inside."""
+
+    def broken(run_id: str) -> None:
+        raise ValueError("the run table's index is out of step")
+
+    click(scene, client, 1000.0, 800.0)
+    click(scene, client, 1500.0, 1000.0)
+    scene.plan(client)
+    scene.dispatch(client)
+    services.dispatcher.pause = broken
+    with caplog.at_level("ERROR", logger="cdpr.scene"):
+        scene.run_command(client, "Pause")
+    assert client.last.title == "Run command refused"
+    assert "something went wrong inside the console (ValueError)" in client.last.body
+    assert "log has the details" in client.last.body
+    assert "out of step" not in client.last.body  # the inside's words are for the log
+    [record] = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert record.exc_info is not None and record.exc_info[0] is ValueError
+    assert "out of step" in caplog.text and "Traceback" in caplog.text
+
+
+def test_a_refusal_of_the_scene_is_told_and_not_logged_as_a_fault(
+    scene: Any, client: FakeClient, caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level("ERROR", logger="cdpr.scene"):
+        scene.edit_waypoint(client, "dwell_s", 1.0)  # no waypoint selected: a DraftError
+    assert "select a waypoint first" in client.last.body
+    assert "something went wrong" not in client.last.body
+    assert [r for r in caplog.records if r.levelname == "ERROR"] == []

@@ -30,7 +30,14 @@ from cdpr_core.kinematics import (
     jacobian,
 )
 from cdpr_core.mission import MAX_WAYPOINTS, SCHEMA_VERSION, Mission, ProfileSpec, Waypoint
-from cdpr_core.planner import PLAN_BYTES_PER_SAMPLE, Plan, Segment, plan_id_for, plan_mission
+from cdpr_core.planner import (
+    PLAN_BYTES_PER_SAMPLE,
+    Plan,
+    PlanState,
+    Segment,
+    plan_id_for,
+    plan_mission,
+)
 from cdpr_core.plant import (
     NUMBERINGS,
     PLANT_SCHEMA_VERSION,
@@ -81,6 +88,7 @@ __all__ = [
     "MissionFileError",
     "MovedToPlantWarning",
     "Plan",
+    "PlanState",
     "PlanTooLargeError",
     "PlanningError",
     "Plant",

@@ -10,60 +10,48 @@ checks every limit there, all vectorized over samples.
 Sample layout: sample 0 at rest on waypoint 0, then for each waypoint j its
 dwell (held samples), then the motion of segment j (its last sample on
 waypoint j + 1), and so on. ``t_s = arange(N) * Ts``.
+
+The stages, each vectorized over samples: timing, sample layout and motion
+(``cdpr_core.sampling``), then the cables and tensions, the segments
+(``plan_segments``) and the checks (``cdpr_core.checks``). ``Plan.at_time(t_s)``
+reads the plan between its samples, as ruckig's trajectory does.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from cdpr_core.camera import exposure_problems
 from cdpr_core.checks import check_plan
-from cdpr_core.errors import InputError, PlanningError, PlanTooLargeError, Violation
-from cdpr_core.jerk_limited import build_s_curve
+from cdpr_core.errors import InputError, PlanningError, Violation
 from cdpr_core.kinematics import cable_state
-from cdpr_core.mission import Mission, ProfileSpec, Waypoint
+from cdpr_core.mission import Mission, Waypoint
 from cdpr_core.plant import Plant, Station
-from cdpr_core.profiles import (
-    Profile,
-    TimeScaled,
-    Trapezoid,
-    equal_thirds_params,
-    trapezoid_params,
-    trapezoid_phase_samples,
-)
+from cdpr_core.profiles import Profile
 from cdpr_core.robot import RobotConfig
+from cdpr_core.sampling import GENERIC_PROFILES as GENERIC_PROFILES
+from cdpr_core.sampling import MAX_PLAN_SAMPLES as MAX_PLAN_SAMPLES
+from cdpr_core.sampling import PLAN_BYTES_PER_SAMPLE as PLAN_BYTES_PER_SAMPLE
+from cdpr_core.sampling import (
+    SampleLayout,
+    SampleMotion,
+    SegmentTiming,
+    sample_layout,
+    sample_motion,
+    segment_timing,
+)
 from cdpr_core.settle import settle_summary
-from cdpr_core.shaping import shape_segments
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
 from cdpr_core.targets import Target, resolve_waypoints, targets_of
-from cdpr_core.topp import build_time_optimal
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-# Profile kinds without a closed-form trapezoid: each builds one Profile per segment
-# from the spec, the robot and the segments' start and end points, shapes (K, 2).
-ProfileBuilder = Callable[[ProfileSpec, RobotConfig, Array, Array], list[Profile]]
-GENERIC_PROFILES: dict[str, ProfileBuilder] = {
-    "s_curve": build_s_curve,
-    "time_optimal": build_time_optimal,
-}
-
-# A plan keeps every sample in memory (about 180 bytes each, several times that while it
-# is planned: 2 M samples peak near 1 GB): about 33 minutes at 1 kHz. Longer is refused.
-MAX_PLAN_SAMPLES = 2_000_000
-
-# Bytes a plan holds per sample: 21 float64 columns (t_s; x, y position, velocity and
-# acceleration; four cable lengths, speeds and accelerations; two tensions) and two int64
-# (segment and waypoint index). A caller that holds plans in memory bounds them with it.
-PLAN_BYTES_PER_SAMPLE = (1 + 3 * 2 + 3 * 4 + 2) * 8 + 2 * 8
 
 # Part of every plan_id: a planner that samples differently makes different ids.
 PLANNER_VERSION = "1"
@@ -97,6 +85,26 @@ class Segment:
             "accel_mm_s2": self.accel_mm_s2,
             "limited_by": list(self.limited_by),
         }
+
+
+@dataclass(frozen=True)
+class PlanState:
+    """The plan at given times (``Plan.at_time``), like ruckig's ``at_time``: shapes are
+    those of ``t_s`` followed by the column's, e.g. position_mm (..., 2) for t_s (...).
+
+    t_s the times asked, clamped to [0, duration_s]; position_mm, velocity_mm_s,
+    accel_mm_s2 (..., 2); cable_length_mm (..., 4) L1..L4; tension_n (..., 2) T2, T3;
+    segment_index (...) the segment moving at that time (the next sample's), -1 without
+    one.
+    """
+
+    t_s: Array
+    position_mm: Array
+    velocity_mm_s: Array
+    accel_mm_s2: Array
+    cable_length_mm: Array
+    tension_n: Array
+    segment_index: IntArray
 
 
 @dataclass(frozen=True)
@@ -145,6 +153,36 @@ class Plan:
     @property
     def feasible(self) -> bool:
         return not self.violations
+
+    def at_time(self, t_s: ArrayLike) -> PlanState:
+        """The plan at times ``t_s`` (s, any shape), vectorized: exactly the samples at the
+        sample times, linear between neighbouring samples, clamped to [0, duration_s]
+        (a NaN time reads as 0). Quantities between samples are interpolated, not
+        re-evaluated: within one control cycle the profile is that close to a line."""
+        asked = np.asarray(t_s, dtype=np.float64)
+        t = np.clip(np.where(np.isnan(asked), 0.0, asked), 0.0, self.duration_s)
+        last = self.t_s.size - 1
+        # The sample at or before t, and the weight of the one after it: at a sample's own
+        # time the weight is exactly 0 (or 1 at the last), so the sample comes back exactly.
+        i = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, max(last - 1, 0))
+        j = np.minimum(i + 1, last)
+        span = self.t_s[j] - self.t_s[i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(span > 0, (t - self.t_s[i]) / span, 0.0)
+
+        def between(column: Array) -> Array:
+            weight = w.reshape(w.shape + (1,) * (column.ndim - 1))
+            return np.asarray(column[i] * (1.0 - weight) + column[j] * weight, dtype=np.float64)
+
+        return PlanState(
+            t_s=t,
+            position_mm=between(self.position_mm),
+            velocity_mm_s=between(self.velocity_mm_s),
+            accel_mm_s2=between(self.accel_mm_s2),
+            cable_length_mm=between(self.cable_length_mm),
+            tension_n=between(self.tension_n),
+            segment_index=np.where(w > 0, self.segment_index[j], self.segment_index[i]),
+        )
 
     @property
     def setpoints_mm(self) -> Array:
@@ -269,53 +307,6 @@ def _limited_by(shape: Profile, duration_s: float) -> tuple[str, ...]:
     return tuple(describe(duration_s)) if callable(describe) else ()
 
 
-def _cycles_within_budget(
-    move_s: Array, dwell_s: Array, rate_hz: float, max_samples: int | None = None
-) -> tuple[Array, Array]:
-    """Control cycles of each move (at least one) and each dwell, as whole-number floats.
-
-    Refuses, before anything large is allocated, a plan whose samples cannot be held: a move
-    that never ends (limits so small its duration overflows) or a mission over
-    MAX_PLAN_SAMPLES (or the caller's lower ``max_samples``). move_s (K,) nominal segment
-    durations, s; dwell_s (K + 1,) dwells, s.
-    """
-    never = np.flatnonzero(~np.isfinite(move_s) | (move_s < 0))
-    if never.size:
-        raise InputError(
-            f"segment {int(never[0])} would never end: the profile's limits are too small",
-            "profile",
-        )
-    with np.errstate(over="ignore"):  # an overflow is an infinite count: refused below
-        move_cycles = np.maximum(np.ceil(move_s * rate_hz - 1e-9), 1)
-        dwell_cycles = np.ceil(dwell_s * rate_hz - 1e-9)
-        move_samples, dwell_samples = float(move_cycles.sum()), float(dwell_cycles.sum())
-    n = 1.0 + move_samples + dwell_samples
-    limit = MAX_PLAN_SAMPLES if max_samples is None else min(MAX_PLAN_SAMPLES, max_samples)
-    if n > limit:
-        field, cause = (
-            ("profile", "raise the profile's limits")
-            if move_samples >= dwell_samples
-            else ("waypoints", "shorten the dwells")
-        )
-        raise PlanTooLargeError(
-            f"the mission would need {n:,.0f} samples (about {_megabytes(n)}, "
-            f"{n / rate_hz:,.0f} s at {rate_hz:g} Hz); a plan holds at most {limit:,} samples "
-            f"here (about {_megabytes(limit)}, {limit / rate_hz:,.0f} s at this rate): {cause}, "
-            "lower control_rate_hz or split the mission",
-            field,
-            n_samples=n,
-            max_samples=limit,
-        )
-    return move_cycles, dwell_cycles
-
-
-def _megabytes(n_samples: float) -> str:
-    if not np.isfinite(n_samples):
-        return "unbounded memory"
-    megabytes = n_samples * PLAN_BYTES_PER_SAMPLE / 1e6
-    return f"{megabytes:,.0f} MB" if megabytes >= 9.95 else f"{megabytes:.1f} MB"
-
-
 def plan_mission(
     mission: Mission,
     robot: RobotConfig | None = None,
@@ -348,151 +339,74 @@ def plan_mission(
     rate = mission.control_rate_hz
     points = np.array([w.frame_mm for w in waypoints], dtype=np.float64)
     dwell = np.array([w.dwell_s for w in waypoints], dtype=np.float64)
-    n_wp = len(waypoints)
 
-    # Per segment: length, direction, profile, stretched to whole cycles.
-    delta = np.diff(points, axis=0)
-    length = np.hypot(delta[:, 0], delta[:, 1])
-    direction = delta / length[:, None] if length.size else delta
-    profile = mission.profile
-    generic = GENERIC_PROFILES.get(profile.kind)
-    if generic is None:  # the trapezoid kinds: closed form, evaluated for all segments at once
-        v_max, a_max = profile.v_max_mm_s, profile.a_max_mm_s2
-        if v_max is None or a_max is None:  # ProfileSpec refuses this already
-            raise InputError(f"v_max_mm_s and a_max_mm_s2 are needed for {profile.kind}", "profile")
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # checked below
-            if profile.kind == "equal_thirds":
-                cruise, accel = equal_thirds_params(length, v_max)
-            else:
-                cruise, accel = trapezoid_params(length, v_max, a_max)
-            nominal_s = length / cruise + cruise / accel
-        shapes: list[Profile] = []
-    else:
-        shapes = generic(profile, robot, points[:-1], points[1:])
-        nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
-        cruise = accel = np.ones_like(length)
-    if profile.shaping is not None:  # any kind: its segments convolved with the shaper
-        if not shapes:  # trapezoid kinds; cruise and accel stay the base's for the checks
-            shapes = [Trapezoid(*row) for row in zip(length.tolist(), cruise, accel, strict=True)]
-        shapes = shape_segments(shapes, robot, points[1:], profile.shaping)
-        nominal_s = np.array([shape.duration_s for shape in shapes], dtype=np.float64)
-    move_cycles, dwell_cycles_f = _cycles_within_budget(nominal_s, dwell, rate, max_samples)
-    cycles = move_cycles.astype(np.int64)
-    stretch = nominal_s / (cycles / rate)
-    cruise, accel, duration = cruise * stretch, accel * stretch**2, cycles / rate
-    dwell_cycles = dwell_cycles_f.astype(np.int64)
-
-    # Blocks: dwell 0, move 0, dwell 1, move 1, ..., dwell K-1. Every per-sample
-    # quantity is a per-block value repeated over the block's samples; a dwell
-    # is a "move" of zero length along a zero direction.
-    n_blocks = 2 * n_wp - 1
-    blocks = np.zeros(n_blocks, dtype=np.int64)
-    blocks[0::2] = dwell_cycles
-    blocks[1::2] = cycles
-    n = 1 + int(blocks.sum())
-    block_end = np.cumsum(blocks)  # sample index of each block's last sample
-    local_t = (np.arange(1, n) - np.repeat(block_end - blocks, blocks)) / rate
-
-    def per_block(on_dwell: NDArray[Any], on_move: NDArray[Any]) -> NDArray[Any]:
-        values = np.empty(n_blocks, dtype=np.result_type(on_dwell, on_move))
-        values[0::2], values[1::2] = on_dwell, on_move
-        return np.repeat(values, blocks)
-
-    ones = np.ones(n_wp)
-    if not shapes:
-        t_accel = cruise / accel
-        zeros = 0 * ones  # a dwell is a zero-length trapezoid
-        s, sd, sdd = trapezoid_phase_samples(
-            local_t,
-            per_block(zeros, t_accel),
-            per_block(zeros, duration - t_accel),
-            per_block(zeros, cruise),
-            per_block(zeros, accel),
-        )
-    else:  # one vectorized evaluation per segment
-        s, sd, sdd = (np.zeros(n - 1) for _ in range(3))
-        for k, shape in enumerate(shapes):
-            span = slice(int(block_end[2 * k]), int(block_end[2 * k + 1]))
-            s[span], sd[span], sdd[span] = TimeScaled(shape, float(duration[k])).evaluate(
-                local_t[span]
-            )
-    pos = np.empty((2, n))
-    vel = np.zeros((2, n))
-    acc = np.zeros((2, n))
-    for axis in (0, 1):  # x then y
-        start_xy = per_block(points[:, axis], points[:-1, axis])
-        dir_xy = per_block(0 * ones, direction[:, axis])
-        pos[axis, 0] = points[0, axis]
-        np.multiply(s, dir_xy, out=pos[axis, 1:])
-        pos[axis, 1:] += start_xy
-        np.multiply(sd, dir_xy, out=vel[axis, 1:])
-        np.multiply(sdd, dir_xy, out=acc[axis, 1:])
-    seg_last = block_end[1::2]
-    pos[:, seg_last] = points[1:].T  # exactly on the waypoint, not B1 + D n rounded
-    vel[:, seg_last] = 0.0  # and exactly at rest
-
-    wp_range = np.arange(n_wp, dtype=np.int64)
-    seg_range = np.arange(n_wp - 1, dtype=np.int64)
-    waypoint_index = np.concatenate([[0], per_block(wp_range, -1 + 0 * seg_range)])
-    waypoint_index[seg_last] = wp_range[1:]
-    n_seg = n_wp - 1
-    segment_index = np.concatenate([[0], per_block(np.clip(wp_range - 1, 0, None), seg_range)])
-    if n_seg == 0:
-        segment_index[:] = -1
-    arrival = np.concatenate([[0], seg_last])
-    departure = block_end[0::2]
-
+    timing = segment_timing(mission.profile, robot, points, dwell, rate, max_samples)
+    layout = sample_layout(timing, rate)
+    motion = sample_motion(points, timing, layout)
+    pos, vel, acc = motion.position_mm, motion.velocity_mm_s, motion.accel_mm_s2
     with np.errstate(divide="ignore", invalid="ignore"):
         lengths, speeds, accels, ux, uy = cable_state(robot, pos[0], pos[1], vel, acc)
         tension = tensions_from_geometry(robot, ux, uy, acc)
-    position, velocity, accel_xy = pos.T, vel.T, acc.T
-
-    t_s = np.arange(n) / rate
-    if n_seg:  # peaks per segment from the samples, whatever the profile kind
-        first = block_end[0::2][:-1]
-        peak_speed = np.maximum.reduceat(np.abs(sd), first)
-        peak_accel = np.maximum.reduceat(np.abs(sdd), first)
-    start_time = t_s[block_end[0::2][:-1]] if n_seg else np.zeros(0)
-    segments = [
-        Segment(
-            index=i,
-            start_mm=(float(points[i, 0]), float(points[i, 1])),
-            end_mm=(float(points[i + 1, 0]), float(points[i + 1, 1])),
-            length_mm=float(length[i]),
-            start_time_s=float(start_time[i]),
-            duration_s=float(duration[i]),
-            peak_speed_mm_s=float(peak_speed[i]),
-            accel_mm_s2=float(peak_accel[i]),
-            first_sample=int(block_end[2 * i]),
-            last_sample=int(seg_last[i]),
-            limited_by=_limited_by(shapes[i], float(duration[i])) if shapes else (),
-        )
-        for i in range(n_seg)
-    ]
+    t_s = np.arange(layout.n) / rate
     plan = Plan(
         mission=mission,
         robot=robot,
         plan_id=plan_id_for(mission, robot, None if plant is None else plant.station),
         waypoints=waypoints,
         t_s=t_s,
-        position_mm=position,
-        velocity_mm_s=velocity,
-        accel_mm_s2=accel_xy,
+        position_mm=pos.T,
+        velocity_mm_s=vel.T,
+        accel_mm_s2=acc.T,
         cable_length_mm=lengths.T,
         cable_speed_mm_s=speeds.T,
         cable_accel_mm_s2=accels.T,
         tension_n=tension.T,
-        segment_index=segment_index,
-        waypoint_index=waypoint_index,
-        arrival_sample=arrival,
-        departure_sample=departure,
-        segments=segments,
+        segment_index=layout.segment_index,
+        waypoint_index=layout.waypoint_index,
+        arrival_sample=layout.arrival_sample,
+        departure_sample=layout.departure_sample,
+        segments=plan_segments(points, t_s, timing, layout, motion),
         warnings=warnings,
         station=None if plant is None else plant.station,
         targets=targets_of(points, plant),
     )
-    violations = check_plan(plan, segment_accel_mm_s2=accel)
+    violations = check_plan(plan, segment_accel_mm_s2=timing.accel_mm_s2)
     plan.violations.extend(violations)
     if violations and raise_on_violation:
         raise PlanningError(violations, plan)
     return plan
+
+
+def plan_segments(
+    points_mm: Array,
+    t_s: Array,
+    timing: SegmentTiming,
+    layout: SampleLayout,
+    motion: SampleMotion,
+) -> list[Segment]:
+    """The last stage: each segment named, with its times, samples and peaks taken from the
+    samples themselves, whatever the profile kind. points_mm (K + 1, 2); t_s (n,)."""
+    n_seg = points_mm.shape[0] - 1
+    if n_seg == 0:
+        return []
+    first = layout.segment_first
+    peak_speed = np.maximum.reduceat(np.abs(motion.sd_mm_s), first)
+    peak_accel = np.maximum.reduceat(np.abs(motion.sdd_mm_s2), first)
+    start_time = t_s[first]
+    shapes, duration = timing.shapes, timing.duration_s
+    return [
+        Segment(
+            index=i,
+            start_mm=(float(points_mm[i, 0]), float(points_mm[i, 1])),
+            end_mm=(float(points_mm[i + 1, 0]), float(points_mm[i + 1, 1])),
+            length_mm=float(timing.length_mm[i]),
+            start_time_s=float(start_time[i]),
+            duration_s=float(duration[i]),
+            peak_speed_mm_s=float(peak_speed[i]),
+            accel_mm_s2=float(peak_accel[i]),
+            first_sample=int(first[i]),
+            last_sample=int(layout.segment_last[i]),
+            limited_by=_limited_by(shapes[i], float(duration[i])) if shapes else (),
+        )
+        for i in range(n_seg)
+    ]

@@ -52,7 +52,6 @@ from numpy.typing import NDArray
 from cdpr_core.errors import InputError
 from cdpr_core.kinematics import cable_state
 from cdpr_core.mission import Mission, ProfileSpec
-from cdpr_core.planner import GENERIC_PROFILES
 from cdpr_core.profiles import (
     TimeScaled,
     equal_thirds_params,
@@ -60,6 +59,7 @@ from cdpr_core.profiles import (
     trapezoid_samples,
 )
 from cdpr_core.robot import RobotConfig
+from cdpr_core.sampling import GENERIC_PROFILES
 from cdpr_core.statics import tensions_from_geometry
 from cdpr_core.topp import TimeOptimalProfile
 
@@ -148,7 +148,7 @@ def _stops(points: Array) -> tuple[Array, IntArray]:
 
 def _move_cycles(nominal_s: Array, rate_hz: float) -> Array:
     """Whole control cycles of each move, at least one: the planner's rounding
-    (planner._cycles_within_budget), without its whole-mission sample budget."""
+    (sampling.cycles_within_budget), without its whole-mission sample budget."""
     with np.errstate(over="ignore", invalid="ignore"):
         cycles: Array = np.maximum(np.ceil(nominal_s * rate_hz - 1e-9), 1.0)
     return np.where(np.isfinite(cycles) & (nominal_s >= 0), cycles, np.inf)

@@ -1,6 +1,6 @@
 """Animating a plan: where the platform and its cables are at time t, and the play clock.
 
-``PlanTrack`` reads a plan's samples (one per control cycle) at any time. ``Player`` keeps
+``PlanTrack`` reads a plan at any time through ``Plan.at_time``. ``Player`` keeps
 the scrubber's time and advances it at 1x, 4x or 16x real time; its ``step`` is the whole
 logic, and a small thread calls it about 30 times a second while playing.
 """
@@ -40,29 +40,21 @@ class Track(Protocol):
 
 
 class PlanTrack:
-    """A plan's platform position and cable lengths by time."""
+    """A plan's platform position and cable lengths by time: the plan's own ``at_time``
+    (exactly the samples at their times, linear between, clamped to the plan)."""
 
     def __init__(self, plan: Plan) -> None:
+        self.plan = plan
         self.plan_id = plan.plan_id
-        self.rate_hz = plan.control_rate_hz
         self.duration_s = plan.duration_s
-        self.position_mm = plan.position_mm
-        self.cable_length_mm = plan.cable_length_mm
-        self.segment_index = plan.segment_index
-
-    def index_at(self, t_s: float) -> int:
-        if not math.isfinite(t_s):
-            t_s = 0.0
-        last = self.position_mm.shape[0] - 1
-        return int(min(max(round(t_s * self.rate_hz), 0), last))
 
     def position_at(self, t_s: float) -> Array:
-        """Platform position (2,) mm at time t_s (clamped to the plan)."""
-        return self.position_mm[self.index_at(t_s)]
+        """Platform position (2,) mm at time t_s."""
+        return self.plan.at_time(t_s).position_mm
 
     def lengths_at(self, t_s: float) -> Array:
         """Cable lengths L1..L4 (4,) mm at time t_s."""
-        return self.cable_length_mm[self.index_at(t_s)]
+        return self.plan.at_time(t_s).cable_length_mm
 
 
 class MeasuredTrack:

@@ -10,6 +10,8 @@ deterministic.
 
 from __future__ import annotations
 
+import csv
+import io
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -245,8 +247,14 @@ def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:
 
 
 def samples_csv(samples: dict[str, Any]) -> str:
+    """The decimated samples as CSV: a header of the column names, one row a sample.
+
+    Every cell is a number (floats as repr, the shortest that reads back the same), so no
+    cell can start a spreadsheet formula; findings' exports guard their text cells."""
     names = samples["columns"]
     cols = [samples["data"][n] for n in names]
-    lines = [",".join(names)]
-    lines += [",".join(repr(v) for v in row) for row in zip(*cols, strict=True)]
-    return "\n".join(lines) + "\n"
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(names)
+    writer.writerows(zip(*cols, strict=True))
+    return out.getvalue()

@@ -20,13 +20,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import re
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
 from fastapi import APIRouter, Request, Response, WebSocket
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.websockets import WebSocketDisconnect, WebSocketState
 from websockets.asyncio.client import connect
@@ -43,6 +42,7 @@ from app.api.deps import (
 )
 from app.api.origin import require_own_origin
 from app.api.schemas import Problem
+from app.api.static_files import NO_CACHE, PageFiles
 from app.auth import UnauthorizedError
 from app.errors import AppError, ForbiddenError, NotFoundError
 from app.scene.who import OPERATOR_HEADER, header_value
@@ -53,17 +53,8 @@ router = APIRouter(tags=["console page"])
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 COOKIE_MAX_AGE_S = 12 * 3600
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
-STATIC_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}\.(html|js|css|svg|png|ico)$")
-MEDIA_TYPES = {
-    "html": "text/html; charset=utf-8",
-    "js": "text/javascript; charset=utf-8",
-    "css": "text/css; charset=utf-8",
-    "svg": "image/svg+xml",
-    "png": "image/png",
-    "ico": "image/x-icon",
-}
 # The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
-NO_CACHE = {"Cache-Control": "no-cache"}
+PAGE_FILES = PageFiles(STATIC_DIR)
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
 # The upstream handshake carries the scene's key, and websockets logs every header at debug:
 # this logger stays at INFO whatever the log level, so the key is never written out.
@@ -88,17 +79,13 @@ def _is_loopback(host: str | None) -> bool:
 
 
 @router.get("/", include_in_schema=False)
-def console_page() -> FileResponse:
-    return FileResponse(STATIC_DIR / "index.html", headers=NO_CACHE)
+async def console_page(request: Request) -> Response:
+    return await PAGE_FILES.serve("index.html", request.scope)
 
 
 @router.get("/static/{name}", include_in_schema=False)
-def static_file(name: str) -> FileResponse:
-    path = STATIC_DIR / name
-    if not STATIC_NAME.fullmatch(name) or not path.is_file():
-        raise NotFoundError(f"no file '{name}' in the console's static folder")
-    media = MEDIA_TYPES[name.rsplit(".", 1)[1]]
-    return FileResponse(path, media_type=media, headers=NO_CACHE)
+async def static_file(name: str, request: Request) -> Response:
+    return await PAGE_FILES.serve(name, request.scope)
 
 
 class InsecureSignInError(AppError):

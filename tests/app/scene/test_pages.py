@@ -39,9 +39,30 @@ def test_the_page_is_served_with_a_strict_policy(app_client: TestClient) -> None
     assert app_client.get("/static/console.css").status_code == 200
 
 
+@pytest.mark.parametrize("path", ["/", "/static/console.js", "/static/findings.css"])
+def test_page_files_are_revalidated_with_their_etag(app_client: TestClient, path: str) -> None:
+    """Every load asks again (no-cache) and a browser that has the file gets 304, which keeps
+    the ETag, the cache rule and the security headers."""
+    first = app_client.get(path)
+    assert first.status_code == 200
+    assert first.headers["cache-control"] == "no-cache"
+    etag = first.headers["etag"]
+    assert first.headers["x-content-type-options"] == "nosniff"
+    again = app_client.get(path, headers={"If-None-Match": etag})
+    assert again.status_code == 304 and again.content == b""
+    assert again.headers["etag"] == etag and again.headers["cache-control"] == "no-cache"
+    assert "default-src 'self'" in again.headers["content-security-policy"]
+    changed = app_client.get(path, headers={"If-None-Match": '"an-older-version"'})
+    assert changed.status_code == 200 and changed.content == first.content
+
+
 @pytest.mark.parametrize("name", ["..%2Fapp%2Fmain.py", "missing.js", ".hidden.js", "x.py"])
 def test_only_the_static_folder_is_served(app_client: TestClient, name: str) -> None:
-    assert app_client.get(f"/static/{name}").status_code == 404
+    refused = app_client.get(f"/static/{name}")
+    assert refused.status_code == 404
+    assert refused.headers["content-type"] == "application/problem+json"
+    if "%2F" not in name:  # a path with a slash in it matches no route at all
+        assert "in the console's static folder" in refused.json()["detail"]
 
 
 def test_login_sets_an_http_only_strict_cookie(app_client: TestClient) -> None:

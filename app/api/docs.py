@@ -18,10 +18,10 @@ import html
 from pathlib import Path
 
 import fastapi_offline
-from fastapi import APIRouter
-from fastapi.responses import FileResponse, HTMLResponse
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import HTMLResponse
 
-from app.errors import NotFoundError
+from app.api.static_files import ServedFiles
 
 router = APIRouter(include_in_schema=False)
 
@@ -56,9 +56,14 @@ def swagger_ui() -> HTMLResponse:
     )
 
 
+ASSET_FILES = ServedFiles(
+    ASSETS_DIR,
+    ASSETS.get,
+    CACHE["Cache-Control"],
+    lambda name: f"no docs asset '{name}': there are {', '.join(sorted(ASSETS))}",
+)
+
+
 @router.get("/docs/assets/{name}")
-def asset(name: str) -> FileResponse:
-    media = ASSETS.get(name)
-    if media is None:
-        raise NotFoundError(f"no docs asset '{name}': there are {', '.join(sorted(ASSETS))}")
-    return FileResponse(ASSETS_DIR / name, media_type=media, headers=CACHE)
+async def asset(name: str, request: Request) -> Response:
+    return await ASSET_FILES.serve(name, request.scope)

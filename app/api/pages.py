@@ -42,7 +42,7 @@ from app.api.deps import (
 )
 from app.api.origin import require_own_origin
 from app.api.schemas import Problem
-from app.api.static_files import NO_CACHE, PageFiles
+from app.api.static_files import NO_CACHE, page_files
 from app.auth import UnauthorizedError
 from app.errors import AppError, ForbiddenError, NotFoundError
 from app.scene.who import OPERATOR_HEADER, header_value
@@ -54,7 +54,7 @@ STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 COOKIE_MAX_AGE_S = 12 * 3600
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 # The security headers (CSP, X-Frame-Options, ...) are app.api.security_headers' alone.
-PAGE_FILES = PageFiles(STATIC_DIR)
+PAGE_FILES = page_files(STATIC_DIR)
 UPSTREAM_MAX_BYTES = 64 * 1024 * 1024  # viser allows 50 MB messages (renders)
 # The upstream handshake carries the scene's key, and websockets logs every header at debug:
 # this logger stays at INFO whatever the log level, so the key is never written out.

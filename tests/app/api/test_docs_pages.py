@@ -26,8 +26,14 @@ def test_there_is_no_redoc_page(client: TestClient) -> None:
 
 
 def test_every_docs_asset_is_served_and_an_unknown_one_is_a_404(client: TestClient) -> None:
-    for name in ASSETS:
-        assert client.get(f"/docs/assets/{name}").content
+    for name, media in ASSETS.items():
+        served = client.get(f"/docs/assets/{name}")
+        assert served.content and served.headers["content-type"] == media
+        assert served.headers["cache-control"] == "public, max-age=86400"
+        again = client.get(
+            f"/docs/assets/{name}", headers={"If-None-Match": served.headers["etag"]}
+        )
+        assert again.status_code == 304  # the browser's copy is still the pinned package's
     missing = client.get("/docs/assets/nope.js")
     assert missing.status_code == 404
     assert "no docs asset 'nope.js'" in missing.json()["detail"]

@@ -41,8 +41,6 @@ import random
 import resource
 import secrets
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -61,6 +59,10 @@ except ImportError:  # pragma: no cover
 from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # the console's harness is shared with the tests
+from tests.support import console_process  # noqa: E402
+from tests.support.console_process import ConsoleFolders, ConsoleProcess  # noqa: E402
+
 HOST = "127.0.0.1"
 API = "/api/v1"
 EXPECTED = {409, 412}  # a duplicate mission name, a version someone else changed first
@@ -95,48 +97,20 @@ TARGET_GAP_S = 0.250
 # --- the console subprocess -----------------------------------------------------------------
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((HOST, 0))
-        return int(sock.getsockname()[1])
-
-
-def start_console(
-    workdir: Path, token: str, port: int, plan_workers: int | None
-) -> tuple[subprocess.Popen[bytes], Path]:
-    data, missions = workdir / "data", workdir / "missions"
-    data.mkdir()
-    missions.mkdir()
-    for name in ("robot.json", "paper_example.json"):
-        shutil.copy(ROOT / "missions" / name, missions / name)
-    env = {k: v for k, v in os.environ.items() if not k.startswith("CDPR_")}
-    env.update(
-        CDPR_DATA_DIR=str(data),
-        CDPR_MISSIONS_DIR=str(missions),
-        CDPR_API_TOKENS=json.dumps({token: "operator"}),
-        CDPR_ENABLE_SCENE="false",
-        CDPR_CLOCK="realtime",
-    )
-    if plan_workers is not None:
-        env["CDPR_PLAN_WORKERS"] = str(plan_workers)
-    log_path = workdir / "console.log"
+def start_console(workdir: Path, token: str, plan_workers: int | None) -> ConsoleProcess:
+    """The console on its defaults (the shell's own CDPR_* settings dropped): `python -m
+    app`, as `make run` starts it, with the HTTP guard and the file limit raised."""
+    settings = {} if plan_workers is None else {"CDPR_PLAN_WORKERS": str(plan_workers)}
     python = ROOT / ".venv" / "bin" / "python"
-    # `python -m app`, as `make run` starts it: with the HTTP guard, the file limit raised.
-    env.update(CDPR_HOST=HOST, CDPR_PORT=str(port))
-    cmd = [str(python if python.exists() else sys.executable), "-m", "app"]
-    with open(log_path, "wb") as log:
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
-    return proc, log_path
-
-
-def stop_console(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)  # the lifespan stops the run and the dispatcher
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+    return console_process.start_console(
+        ConsoleFolders.create(workdir),
+        {token: "operator"},
+        clock="realtime",
+        settings=settings,
+        inherit_settings=False,
+        log_path=workdir / "console.log",
+        python=str(python if python.exists() else sys.executable),
+    )
 
 
 # --- CPU and load figures ---------------------------------------------------------------------
@@ -926,19 +900,11 @@ def main() -> None:
         parser.error("duration 1..600 s, clients 1..200, subscribers 0..50, rate 0..100 Hz")
     token = secrets.token_urlsafe(24)
     workdir = Path(tempfile.mkdtemp(prefix="cdpr-load-"))
-    port = free_port()
-    proc, log_path = start_console(workdir, token, port, args.plan_workers)
+    console = start_console(workdir, token, args.plan_workers)
+    proc, port, log_path = console.process, console.port, console.log_path
     profiler: subprocess.Popen[bytes] | None = None
     try:
-        deadline = time.monotonic() + 60
-        while True:  # wait for the console to listen
-            if proc.poll() is not None:
-                raise RuntimeError(f"the console exited: {log_path.read_text()[-2000:]}")
-            with contextlib.suppress(OSError), socket.create_connection((HOST, port), 0.2):
-                break
-            if time.monotonic() > deadline:
-                raise RuntimeError("the console did not start listening in 60 s")
-            time.sleep(0.1)
+        console.wait_healthy(timeout_s=60.0)
 
         def start_profiler() -> None:
             nonlocal profiler
@@ -978,7 +944,7 @@ def main() -> None:
         if profiler is not None and profiler.poll() is None:
             profiler.kill()
             profiler.wait(5)
-        stop_console(proc)
+        console.stop()
         if args.keep:
             print(f"kept {workdir}")
         else:

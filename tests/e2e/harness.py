@@ -9,12 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import socket
 import subprocess
-import sys
-import time
 import urllib.error
 import urllib.request
 from collections.abc import Callable, Iterator
@@ -23,7 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.support import console_process
+from tests.support.console_process import ROOT as ROOT
+from tests.support.console_process import ConsoleFolders
+from tests.support.console_process import free_port as free_port
+
 CHROMIUM = Path("/usr/bin/chromium")
 # From /work/shared/spec/VISER_NOTES.md: the system browser, software WebGL, no network.
 BROWSER_ARGS = [
@@ -55,27 +54,9 @@ def ensure_chromium() -> Path:
     return CHROMIUM
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
 def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = SERVER_TIMEOUT_S) -> T:
     """Poll ``probe`` until it returns something truthy; TimeoutError naming ``what``."""
-    deadline = time.monotonic() + timeout_s
-    last: Any = None
-    while time.monotonic() < deadline:
-        try:
-            last = probe()
-        except (OSError, ValueError, KeyError, IndexError) as exc:
-            last = exc
-        else:
-            if last:
-                return last
-        time.sleep(0.1)
-    raise TimeoutError(f"gave up after {timeout_s:g} s waiting for {what} (last: {last!r})")
+    return console_process.wait_for(what, probe, timeout_s)
 
 
 class ApiError(Exception):
@@ -133,48 +114,13 @@ def running_console(
 ) -> Iterator[Console]:
     """The real app (create_app) under uvicorn in a subprocess, on temporary folders
     (``scene=False``: without the 3D scene, for tests of the page alone)."""
-    missions = workdir / "missions"
-    data = workdir / "data"
-    missions.mkdir(parents=True, exist_ok=True)
-    data.mkdir(parents=True, exist_ok=True)
-    for name in ("robot.json", "paper_example.json"):
-        shutil.copy(ROOT / "missions" / name, missions / name)
-    port = free_port()
-    env = {
-        **os.environ,
-        "CDPR_CLOCK": clock,
-        "CDPR_API_TOKENS": json.dumps({OPERATOR_TOKEN: "operator", VIEWER_TOKEN: "viewer"}),
-        "CDPR_DATA_DIR": str(data),
-        "CDPR_MISSIONS_DIR": str(missions),
-        "CDPR_HOST": "127.0.0.1",
-        "CDPR_PORT": str(port),
-        "CDPR_VISER_PORT": "0",
-        "CDPR_ENABLE_SCENE": "true" if scene else "false",
-        "PYTHONUNBUFFERED": "1",
-    }
+    folders = ConsoleFolders.create(workdir)
+    tokens = {OPERATOR_TOKEN: "operator", VIEWER_TOKEN: "viewer"}
     log_path = workdir / "console.log"
-    with log_path.open("w") as log:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "app"],  # as `make run` starts it: host and port in env
-            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-        )  # fmt: skip
-        console = Console(f"http://127.0.0.1:{port}", data, log_path)
-        try:
-
-            def healthy() -> bool:
-                if process.poll() is not None:
-                    raise RuntimeError(f"the console exited:\n{console.log()}")
-                return console.api("GET", "/api/v1/health") is not None
-
-            wait_for("the console to answer /api/v1/health", healthy)
-            yield console
-        finally:
-            process.terminate()
-            try:
-                process.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(timeout=5)
+    with console_process.running_console(
+        folders, tokens, clock=clock, scene=scene, log_path=log_path
+    ) as process:
+        yield Console(process.base_url, folders.data, log_path)
 
 
 class SceneClient:

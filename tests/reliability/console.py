@@ -1,7 +1,8 @@
 """The real console in a subprocess, on temporary folders and a free loopback port.
 
 ``.venv``'s python runs ``python -m app`` with ``CDPR_*`` settings
-(real-time clock, no scene), exactly as an installation would start it. The process is
+(real-time clock, no scene), exactly as an installation would start it
+(``tests.support.console_process``, the one way tests and benches start it). The process is
 always killed when the ``running_console`` block ends, however it ends. Shared by the
 reliability tests and ``bench/crash_loop.py``; every wait is a bounded poll.
 """
@@ -9,23 +10,15 @@ reliability tests and ``bench/crash_loop.py``; every wait is a bounded poll.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, TypeVar
 
 import httpx
 
-from tests.e2e.harness import free_port
+from tests.support import console_process
+from tests.support.console_process import ConsoleFolders, ConsoleProcess
 
-ROOT = Path(__file__).resolve().parents[2]
 OPERATOR = "reliability-operator"
 VIEWER = "reliability-viewer"
 API = "/api/v1"
@@ -35,55 +28,21 @@ T = TypeVar("T")
 def wait_for(what: str, probe: Callable[[], T | None], timeout_s: float = 30.0) -> T:
     """Poll ``probe`` every 20 ms until it returns something truthy; TimeoutError naming
     ``what`` (with the last value or error) otherwise."""
-    deadline = time.monotonic() + timeout_s
-    last: Any = None
-    while time.monotonic() < deadline:
-        try:
-            last = probe()
-        except (httpx.TransportError, OSError, KeyError, IndexError) as exc:
-            last = exc
-        else:
-            if last:
-                return last
-        time.sleep(0.02)
-    raise TimeoutError(f"gave up after {timeout_s:g} s waiting for {what} (last: {last!r})")
+    transient = (httpx.TransportError, OSError, KeyError, IndexError)
+    return console_process.wait_for(what, probe, timeout_s, every_s=0.02, transient=transient)
 
 
-@dataclass(frozen=True)
-class Workdir:
-    """A console's folders: its run database and tokens, its missions."""
-
-    root: Path
-
-    @property
-    def data(self) -> Path:
-        return self.root / "data"
-
-    @property
-    def missions(self) -> Path:
-        return self.root / "missions"
-
-    @property
-    def database(self) -> Path:
-        return self.data / "runs.sqlite3"
-
-    @classmethod
-    def create(cls, root: Path) -> Workdir:
-        work = cls(root)
-        work.data.mkdir(parents=True, exist_ok=True)
-        work.missions.mkdir(parents=True, exist_ok=True)
-        for name in ("robot.json", "paper_example.json"):
-            shutil.copy(ROOT / "missions" / name, work.missions / name)
-        return work
+# A console's folders: its run database and tokens, its missions.
+Workdir = ConsoleFolders
 
 
 class Console:
     """One console process: its URL, a client factory, and how to kill it."""
 
-    def __init__(self, process: subprocess.Popen[bytes], base_url: str, log_path: Path) -> None:
+    def __init__(self, process: ConsoleProcess) -> None:
         self.process = process
-        self.base_url = base_url
-        self.log_path = log_path
+        self.base_url = process.base_url
+        self.log_path = process.log_path
 
     def client(self, token: str = OPERATOR, timeout_s: float = 30.0) -> httpx.Client:
         """A new client (one per thread: httpx clients are not shared across threads here)."""
@@ -99,49 +58,24 @@ class Console:
 
     def kill(self) -> int:
         """SIGKILL, and wait for the process to be gone; its return code."""
-        if self.process.poll() is None:
-            os.kill(self.process.pid, signal.SIGKILL)
-        return self.process.wait(timeout=30)
+        return self.process.kill()
 
     def log(self) -> str:
-        return self.log_path.read_text(errors="replace")
+        return self.process.log()
 
 
 @contextmanager
 def running_console(work: Workdir, clock: str = "realtime") -> Iterator[Console]:
     """Start the console on ``work``'s folders; killed when the block ends."""
-    port = free_port()
-    env = {
-        **os.environ,
-        "CDPR_CLOCK": clock,
-        "CDPR_API_TOKENS": json.dumps({OPERATOR: "operator", VIEWER: "viewer"}),
-        "CDPR_DATA_DIR": str(work.data),
-        "CDPR_MISSIONS_DIR": str(work.missions),
-        "CDPR_HOST": "127.0.0.1",
-        "CDPR_PORT": str(port),
-        "CDPR_ENABLE_SCENE": "false",
-        "CDPR_LOG_LEVEL": "warning",
-        "PYTHONUNBUFFERED": "1",
-    }
-    log_path = work.root / f"console-{port}.log"
-    with log_path.open("wb") as log:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "app"],  # as `make run` starts it: settings in env
-            cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-        )  # fmt: skip
-    console = Console(process, f"http://127.0.0.1:{port}", log_path)
-    try:
-        with console.client(timeout_s=5.0) as client:
-
-            def healthy() -> bool:
-                if process.poll() is not None:
-                    raise RuntimeError(f"the console exited at start:\n{console.log()}")
-                return client.get("/health").status_code == 200
-
-            wait_for("the console to answer /health", healthy, timeout_s=60.0)
-        yield console
-    finally:
-        console.kill()
+    with console_process.running_console(
+        work,
+        {OPERATOR: "operator", VIEWER: "viewer"},
+        clock=clock,
+        settings={"CDPR_LOG_LEVEL": "warning"},
+        end="kill",
+        healthy_within_s=60.0,
+    ) as process:
+        yield Console(process)
 
 
 def snapshot(console: Console, timeout_s: float = 10.0) -> dict[str, Any]:

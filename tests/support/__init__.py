@@ -1,0 +1,1 @@
+"""What the tests and the benches share: the console as a subprocess, test settings."""

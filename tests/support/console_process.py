@@ -56,15 +56,16 @@ def wait_for(
     ``transient`` kinds counts as "not yet". TimeoutError naming ``what`` (with the last
     value or error) when ``timeout_s`` passes first."""
     deadline = time.monotonic() + timeout_s
-    last: Any = None
+    last: object = None
     while time.monotonic() < deadline:
         try:
-            last = probe()
+            value = probe()
         except transient as exc:
             last = exc
         else:
-            if last:
-                return last
+            if value:
+                return value
+            last = value
         time.sleep(every_s)
     raise TimeoutError(f"gave up after {timeout_s:g} s waiting for {what} (last: {last!r})")
 

@@ -32,6 +32,7 @@ from app.api import plant as plant_api
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
 from app.auth import TokenRegistry, load_or_create_tokens
+from app.drive import Drive
 from app.drive.build import build_drive
 from app.findings.build import build_findings
 from app.idempotency import IdempotencyStore
@@ -57,13 +58,19 @@ the `operator` role also writes, plans and moves the robot. Errors are
 """
 
 
-def build_services(settings: Settings) -> Services:
-    """Everything the console runs, from settings alone; the lifespan starts and stops it."""
+def build_services(
+    settings: Settings, *, drive: Drive | None = None, dispatcher: Dispatcher | None = None
+) -> Services:
+    """Everything the console runs, from settings alone; the lifespan starts and stops it.
+
+    ``drive`` and ``dispatcher``, when given, are used instead of the ones the settings
+    name (a test's stand-ins), so that every service built here holds the same ones."""
     robot = RobotConfig.load(settings.robot_path)
     plant = PlantService(settings.plant_path, robot, settings.data_dir)  # a bad file: no start
     # Files are checked before anything starts: a bad ground truth names its field.
     wall = camera_scene(settings, plant.plant) if settings.enable_camera else None
-    drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
+    if drive is None:
+        drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     runs = RunStore(
@@ -79,6 +86,10 @@ def build_services(settings: Settings) -> Services:
         if wall is None
         else build_captures(settings, robot, runs, wall, plant=lambda: plant.plant)
     )
+    if dispatcher is None:
+        dispatcher = Dispatcher(
+            drive, runs, robot, clock=settings.clock, cameras=cameras, station=lambda: plant.station
+        )
     services = Services(
         settings=settings,
         robot=robot,
@@ -94,14 +105,7 @@ def build_services(settings: Settings) -> Services:
         plant=plant,
         runs=runs,
         drive=drive,
-        dispatcher=Dispatcher(
-            drive,
-            runs,
-            robot,
-            clock=settings.clock,
-            cameras=cameras,
-            station=lambda: plant.station,
-        ),
+        dispatcher=dispatcher,
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
         captures=cameras,
     )

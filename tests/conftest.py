@@ -1,20 +1,24 @@
-"""Shared fixtures: the default robot, the paper's mission, hypothesis profiles."""
+"""Shared fixtures: the default robot, the paper's mission, a console's settings,
+hypothesis profiles."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
-from hypothesis import settings
+from hypothesis import settings as hypothesis_settings
 
+from app.settings import Settings
 from cdpr_core import Mission, RobotConfig
+from tests.support.settings import console_settings
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ROOT / "missions"
 
 # No deadlines: CI machines are slow and shared; speed lives in bench/.
-settings.register_profile("default", deadline=None, max_examples=150)
-settings.load_profile("default")
+hypothesis_settings.register_profile("default", deadline=None, max_examples=150)
+hypothesis_settings.load_profile("default")
 
 
 @pytest.fixture
@@ -25,3 +29,16 @@ def robot() -> RobotConfig:
 @pytest.fixture
 def paper_mission() -> Mission:
     return Mission.load(MISSIONS / "paper_example.json")
+
+
+@pytest.fixture
+def settings_overrides() -> dict[str, Any]:
+    """What a folder's tests change in ``settings`` (a conftest there overrides this)."""
+    return {}
+
+
+@pytest.fixture
+def settings(tmp_path: Path, settings_overrides: dict[str, Any]) -> Settings:
+    """A console's settings on temporary folders: simulated clock, no scene, the tokens
+    'op-token' (operator) and 'view-token' (viewer) unless the folder says otherwise."""
+    return console_settings(tmp_path, **settings_overrides)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,22 +30,16 @@ TWO_DEFECTS: dict[str, Any] = {
 
 
 @pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    missions = tmp_path / "missions"
-    missions.mkdir()
-    shutil.copy(ROOT / "missions" / "robot.json", missions / "robot.json")
-    return Settings(
-        data_dir=tmp_path / "data",
-        missions_dir=missions,
-        api_tokens={
+def settings_overrides() -> dict[str, Any]:
+    """Named tokens (every recorded write stores the name), plans in the request's thread."""
+    return {
+        "api_tokens": {
             "op-token": {"role": "operator", "name": "j.doe"},
             "view-token": "viewer",
             "op2-token": "operator",
         },
-        clock="simulated",
-        enable_scene=False,
-        plan_workers=0,
-    )
+        "plan_workers": 0,
+    }
 
 
 @pytest.fixture

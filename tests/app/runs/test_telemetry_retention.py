@@ -22,10 +22,7 @@ from app.runs.report import build_report
 from app.runs.retention import prune_once
 from app.runs.store import TELEMETRY_COLUMNS, TELEMETRY_PAGE_MAX, Retention
 from app.settings import Settings
-from tests.app.api import conftest as api
 from tests.app.api.conftest import VIEWER
-
-settings = api.settings  # the API tests' app: temporary folders, simulated clock
 
 RATE_HZ = 50.0
 NOW = datetime(2027, 3, 1, 12, 0, tzinfo=UTC)

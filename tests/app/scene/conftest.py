@@ -1,9 +1,8 @@
-"""Fixtures for the scene: services on temporary folders, a fake dispatcher and drive,
+"""Fixtures for the scene: services on temporary folders built with a fake dispatcher and drive,
 a started Scene on a free loopback port, and a stand-in for a viser client."""
 
 from __future__ import annotations
 
-import shutil
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -165,27 +164,14 @@ class FakeDispatcher:
 
 
 @pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    missions = tmp_path / "missions"
-    missions.mkdir()
-    shutil.copy(ROOT / "missions" / "robot.json", missions / "robot.json")
-    shutil.copy(ROOT / "missions" / "paper_example.json", missions / "paper_example.json")
-    return Settings(
-        data_dir=tmp_path / "data",
-        missions_dir=missions,
-        api_tokens={"op-token": "operator", "view-token": "viewer"},
-        clock="simulated",
-        enable_scene=True,
-        viser_port=0,
-    )
+def settings_overrides() -> dict[str, Any]:
+    return {"enable_scene": True}
 
 
 @pytest.fixture
 def services(settings: Settings) -> Services:
-    built = build_services(settings)
-    built.dispatcher = FakeDispatcher()
-    built.drive = FakeDrive()
-    return built
+    # The stand-ins go in at the build, so every service holds them (the findings' too).
+    return build_services(settings, drive=FakeDrive(), dispatcher=FakeDispatcher())
 
 
 @pytest.fixture

@@ -10,6 +10,9 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+from app.runs import Dispatcher
+from tests.app.runs.conftest import tick_until
+
 from .conftest import OPERATOR, VIEWER
 
 SHORT = {
@@ -43,15 +46,6 @@ def _wait_end(client: TestClient, run_id: str, timeout_s: float = 30.0) -> dict[
             return run
         time.sleep(0.02)
     raise AssertionError(f"run {run_id} did not end")
-
-
-def _wait_state(client: TestClient, run_id: str, state: str, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()["state"] == state:
-            return
-        time.sleep(0.005)
-    raise AssertionError(f"run {run_id} never became {state}")
 
 
 def test_mission_is_dispatched_and_followed_to_its_report(client: TestClient) -> None:
@@ -94,17 +88,32 @@ def test_retried_dispatch_with_the_same_key_starts_one_run(client: TestClient) -
     assert other.status_code == 422 and "different request" in other.json()["detail"]
 
 
-def test_second_dispatch_while_a_run_is_active_is_refused(client: TestClient) -> None:
+@pytest.fixture
+def stepped(client: TestClient) -> Dispatcher:
+    """The console's dispatcher with its loop stopped: the test ticks it (in lockstep with
+    the requests), so a run moves only when the test says and never races them."""
+    dispatcher: Dispatcher = client.app.state.services.dispatcher  # type: ignore[attr-defined]
+    dispatcher.stop()
+    return dispatcher
+
+
+def _state(client: TestClient, run_id: str) -> str:
+    return str(client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()["state"])
+
+
+def test_second_dispatch_while_a_run_is_active_is_refused(
+    client: TestClient, stepped: Dispatcher
+) -> None:
     _ready(client)
     plan_id = _plan(client)
     first = client.post("/api/v1/runs", json={"plan_id": plan_id}, headers=OPERATOR).json()
     second = client.post("/api/v1/runs", json={"plan_id": plan_id}, headers=OPERATOR)
-    if client.get(f"/api/v1/runs/{first['run_id']}", headers=VIEWER).json()["state"] in (
-        "queued",
-        "running",
-    ):
-        assert second.status_code == 409 and "one run at a time" in second.json()["detail"]
-    _wait_end(client, first["run_id"])
+    assert _state(client, first["run_id"]) == "queued"  # no tick yet: it cannot have ended
+    assert second.status_code == 409 and "one run at a time" in second.json()["detail"]
+    tick_until(stepped, lambda: _state(client, first["run_id"]) == "running")
+    third = client.post("/api/v1/runs", json={"plan_id": plan_id}, headers=OPERATOR)
+    assert third.status_code == 409 and "one run at a time" in third.json()["detail"]
+    tick_until(stepped, lambda: _state(client, first["run_id"]) == "completed", 5000)
 
 
 def test_dispatch_refuses_a_drive_that_is_not_ready(client: TestClient) -> None:
@@ -133,22 +142,25 @@ def test_unknown_plan_and_run_are_404(client: TestClient) -> None:
     assert client.get("/api/v1/runs/nope", headers=VIEWER).status_code == 404
 
 
-def test_pause_resume_and_abort(client: TestClient, settings) -> None:
+def test_pause_resume_and_abort(client: TestClient, stepped: Dispatcher) -> None:
     _ready(client)
     long_mission = {**SHORT, "waypoints": SHORT["waypoints"] * 3, "name": "long"}
     run_id = client.post(
         "/api/v1/runs", json={"plan_id": _plan(client, long_mission)}, headers=OPERATOR
     ).json()["run_id"]
-    _wait_state(client, run_id, "running")
+    tick_until(stepped, lambda: _state(client, run_id) == "running")
     paused = client.post(f"/api/v1/runs/{run_id}/pause", headers=OPERATOR)
-    if paused.status_code == 409:  # it finished before we could pause it: nothing to test
-        pytest.skip("run ended before pause")
+    assert paused.status_code == 200, paused.text  # the run moves only when ticked
     assert paused.json()["state"] == "paused"
+    for _ in range(20):  # held: ticks do not move it on
+        stepped.tick()
+    assert _state(client, run_id) == "paused"
     resumed = client.post(f"/api/v1/runs/{run_id}/resume", headers=OPERATOR)
     assert resumed.status_code == 200 and resumed.json()["state"] == "running"
     aborted = client.post(f"/api/v1/runs/{run_id}/abort", headers=OPERATOR)
     assert aborted.status_code == 200
-    run = _wait_end(client, run_id)
+    tick_until(stepped, lambda: _state(client, run_id) not in ("running", "paused"))
+    run = client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()
     assert run["state"] == "aborted"
     again = client.post(f"/api/v1/runs/{run_id}/pause", headers=OPERATOR)
     assert again.status_code == 409

@@ -3,12 +3,15 @@ hypothesis profiles."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from fastapi.testclient import TestClient
 from hypothesis import settings as hypothesis_settings
 
+from app.main import create_app
 from app.settings import Settings
 from cdpr_core import Mission, RobotConfig
 from tests.support.settings import console_settings
@@ -42,3 +45,11 @@ def settings(tmp_path: Path, settings_overrides: dict[str, Any]) -> Settings:
     """A console's settings on temporary folders: simulated clock, no scene, the tokens
     'op-token' (operator) and 'view-token' (viewer) unless the folder says otherwise."""
     return console_settings(tmp_path, **settings_overrides)
+
+
+@pytest.fixture
+def client(settings: Settings) -> Iterator[TestClient]:
+    """The app through create_app, with its lifespan running (a folder may override this:
+    the scene's tests mean a viser client)."""
+    with TestClient(create_app(settings)) as test_client:
+        yield test_client

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from tests.e2e.fixtures import scene_client_on
 from tests.e2e.harness import Console, SceneClient, ensure_chromium, launch_client, running_console
 
 
@@ -26,16 +27,9 @@ def playwright() -> Iterator[Any]:
         yield driver
 
 
-@pytest.fixture(scope="module")
-def operator(
-    console: Console, playwright: Any, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[SceneClient]:
-    """One operator's browser, signed in with the scene loaded, shared by a module's tests
-    (loading the scene in a software renderer is the slow part)."""
-    client = SceneClient(console, launch_client(playwright, tmp_path_factory.mktemp("operator")))
-    client.wait_ready()
-    yield client
-    client.close()
+# One operator's browser on the session's console, signed in with the scene loaded,
+# shared by a module's tests.
+operator = scene_client_on("console")
 
 
 @pytest.fixture

@@ -3,20 +3,16 @@ press continues the run (issue 15). Its own console, simulated clock; only the p
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import pytest
-
+from tests.e2e.fixtures import own_console
 from tests.e2e.harness import (
     VIEWER_TOKEN,
     ApiError,
     Console,
     SceneClient,
-    ensure_chromium,
     launch_client,
-    running_console,
     wait_for,
 )
 
@@ -31,11 +27,7 @@ MISSION = {
 }
 
 
-@pytest.fixture(scope="module")
-def own(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
-    ensure_chromium()
-    with running_console(tmp_path_factory.mktemp("continue")) as running:
-        yield running
+own = own_console("continue")
 
 
 def _ready(console: Console) -> None:

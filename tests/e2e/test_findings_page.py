@@ -5,19 +5,15 @@ under uvicorn, real Chromium, without the 3D scene (only the page is looked at).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import pytest
-
+from tests.e2e.fixtures import own_console
 from tests.e2e.harness import (
     OPERATOR_TOKEN,
     Console,
     SceneClient,
-    ensure_chromium,
     launch_client,
-    running_console,
     wait_for,
 )
 
@@ -36,11 +32,7 @@ MISSION = {
 }
 
 
-@pytest.fixture(scope="module")
-def console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
-    ensure_chromium()
-    with running_console(tmp_path_factory.mktemp("findings"), scene=False) as running:
-        yield running
+console = own_console("findings", scene=False)
 
 
 def _finished_run(console: Console) -> str:

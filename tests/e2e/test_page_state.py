@@ -16,14 +16,13 @@ from typing import Any
 
 import pytest
 
+from tests.e2e.fixtures import own_console
 from tests.e2e.harness import (
     VIEWER_TOKEN,
     Console,
     SceneClient,
     acknowledged,
-    ensure_chromium,
     launch_client,
-    running_console,
     wait_for,
 )
 
@@ -41,11 +40,7 @@ MISSION = {
 }  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
-    ensure_chromium()
-    with running_console(tmp_path_factory.mktemp("live"), clock="realtime") as running:
-        yield running
+live = own_console("live", clock="realtime")
 
 
 @pytest.fixture

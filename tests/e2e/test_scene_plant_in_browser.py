@@ -8,19 +8,14 @@ viser offers click events only (no hover), so the address is told on a click.
 from __future__ import annotations
 
 import io
-from collections.abc import Iterator
 from typing import Any
 
-import pytest
-
 from cdpr_core import Plant, RobotConfig, describe_point, wall_to_frame_mm
+from tests.e2e.fixtures import own_console, scene_client_on
 from tests.e2e.harness import (
     ROOT,
     Console,
     SceneClient,
-    ensure_chromium,
-    launch_client,
-    running_console,
     wait_for,
 )
 
@@ -29,21 +24,8 @@ PLANT = Plant.load(ROOT / "missions" / "plant.json", ROBOT)
 TUBE_LABEL_Y_MM = -70.0  # app.scene.view: tube numbers just below the frame
 
 
-@pytest.fixture(scope="module")
-def console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
-    ensure_chromium()
-    with running_console(tmp_path_factory.mktemp("plant")) as running:
-        yield running
-
-
-@pytest.fixture(scope="module")
-def client(
-    console: Console, playwright: Any, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[SceneClient]:
-    scene = SceneClient(console, launch_client(playwright, tmp_path_factory.mktemp("op")))
-    scene.wait_ready()
-    yield scene
-    scene.close()
+console = own_console("plant")
+client = scene_client_on("console")
 
 
 def _patch(client: SceneClient, u: float, v: float, half_w: float, half_h: float) -> Any:

@@ -11,17 +11,12 @@ from __future__ import annotations
 
 import io
 import re
-from collections.abc import Iterator
 from typing import Any
 
-import pytest
-
+from tests.e2e.fixtures import own_console, scene_client_on
 from tests.e2e.harness import (
     Console,
     SceneClient,
-    ensure_chromium,
-    launch_client,
-    running_console,
     wait_for,
 )
 
@@ -38,21 +33,8 @@ LONG_DWELLS = {
 }
 
 
-@pytest.fixture(scope="module")
-def live_console(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Console]:
-    ensure_chromium()
-    with running_console(tmp_path_factory.mktemp("ux"), clock="realtime") as running:
-        yield running
-
-
-@pytest.fixture(scope="module")
-def scene_client(
-    live_console: Console, playwright: Any, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[SceneClient]:
-    client = SceneClient(live_console, launch_client(playwright, tmp_path_factory.mktemp("op")))
-    client.wait_ready()
-    yield client
-    client.close()
+live_console = own_console("ux", clock="realtime")
+scene_client = scene_client_on("live_console")
 
 
 def scene_frame(client: SceneClient) -> Any:

@@ -6,7 +6,6 @@ proposals."""
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +15,7 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from app.settings import Settings
 from cdpr_core import MissionFileError
+from tests.support.rest import plan_of, ready_drive, wait_end
 
 from .conftest import OPERATOR, ROOT, VIEWER
 
@@ -32,32 +32,16 @@ TUBE_MISSION = {
 }
 
 
-def _ready(client: TestClient) -> None:
-    for action in ("enable", "home"):
-        r = client.post(f"/api/v1/drive/{action}", headers=OPERATOR)
-        assert r.status_code == 200, r.json()
+_ready, _wait_end = ready_drive, wait_end
 
 
 def _plan(client: TestClient, mission: dict[str, Any] = TUBE_MISSION) -> dict[str, Any]:
-    r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
-    assert r.status_code == 201, r.json()
-    body: dict[str, Any] = r.json()
-    return body
+    return plan_of(client, mission)
 
 
 def _move(client: TestClient, station: dict[str, Any], version: str | None) -> Any:
     headers = {**OPERATOR, **({"If-Match": f'"{version}"'} if version else {})}
     return client.put("/api/v1/plant/station", json=station, headers=headers)
-
-
-def _wait_end(client: TestClient, run_id: str) -> dict[str, Any]:
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        run: dict[str, Any] = client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()
-        if run["state"] not in ("queued", "running", "paused"):
-            return run
-        time.sleep(0.02)
-    raise AssertionError(f"run {run_id} did not end")
 
 
 def test_get_plant_gives_the_walls_the_station_and_its_etag(client: TestClient) -> None:

@@ -12,6 +12,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from app.runs import Dispatcher
 from tests.app.runs.conftest import tick_until
+from tests.support.rest import plan_id_of, ready_drive, wait_end
 
 from .conftest import OPERATOR, VIEWER
 
@@ -26,26 +27,11 @@ SHORT = {
 }
 
 
-def _ready(client: TestClient) -> None:
-    for action in ("enable", "home"):
-        r = client.post(f"/api/v1/drive/{action}", headers=OPERATOR)
-        assert r.status_code == 200, r.json()
+_ready, _wait_end = ready_drive, wait_end
 
 
 def _plan(client: TestClient, mission: dict[str, Any] = SHORT) -> str:
-    r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
-    assert r.status_code == 201, r.json()
-    return str(r.json()["plan_id"])
-
-
-def _wait_end(client: TestClient, run_id: str, timeout_s: float = 30.0) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        run: dict[str, Any] = client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()
-        if run["state"] not in ("queued", "running", "paused"):
-            return run
-        time.sleep(0.02)
-    raise AssertionError(f"run {run_id} did not end")
+    return plan_id_of(client, mission)
 
 
 def test_mission_is_dispatched_and_followed_to_its_report(client: TestClient) -> None:

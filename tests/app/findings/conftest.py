@@ -2,21 +2,19 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.settings import Settings
+from tests.support import rest
+from tests.support.rest import plan_id_of, ready_drive
 
 ROOT = Path(__file__).resolve().parents[3]
-OPERATOR = {"Authorization": "Bearer op-token"}  # named j.doe
+OPERATOR = rest.OPERATOR  # named j.doe here
 OTHER = {"Authorization": "Bearer op2-token"}  # a plain role: 'operator (token 3)'
-VIEWER = {"Authorization": "Bearer view-token"}
+VIEWER = rest.VIEWER
 TWO_DEFECTS: dict[str, Any] = {
     "name": "wall_b_row_3",
     "work_order": "WO-4711",
@@ -42,32 +40,16 @@ def settings_overrides() -> dict[str, Any]:
     }
 
 
-@pytest.fixture
-def client(settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings)) as test_client:
-        yield test_client
-
-
-def ready(client: TestClient) -> None:
-    for action in ("enable", "home"):
-        r = client.post(f"/api/v1/drive/{action}", headers=OPERATOR)
-        assert r.status_code == 200, r.json()
+ready = ready_drive
 
 
 def plan(client: TestClient, mission: dict[str, Any] = TWO_DEFECTS) -> str:
-    r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
-    assert r.status_code == 201, r.json()
-    return str(r.json()["plan_id"])
+    return plan_id_of(client, mission)
 
 
 def wait_end(client: TestClient, run_id: str, timeout_s: float = 60.0) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        run: dict[str, Any] = client.get(f"/api/v1/runs/{run_id}", headers=VIEWER).json()
-        if run["state"] not in ("queued", "running", "paused") and not run["stopping"]:
-            return run
-        time.sleep(0.02)
-    raise AssertionError(f"run {run_id} did not end")
+    """The run ended and at rest (its captures and findings are written by then)."""
+    return rest.wait_end(client, run_id, timeout_s, at_rest=True)
 
 
 def finished_run(

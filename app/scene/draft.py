@@ -35,17 +35,20 @@ _LIMIT_WORDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _highest(model: type[BaseModel], name: str) -> float:
-    high = field_bounds(model, name)[1]
-    assert high is not None, f"{model.__name__}.{name} has no upper bound"
-    return high
+def _range(model: type[BaseModel], name: str) -> tuple[float, float]:
+    low, high = field_bounds(model, name)
+    if low is None or high is None:
+        raise TypeError(f"{model.__name__}.{name} has no bounds for the draft to take")
+    return low, high
 
 
 # name -> (words, highest value, unit); every limit must be above 0
 LIMIT_RANGES: dict[str, tuple[str, float, str]] = {
-    name: (words, _highest(ProfileSpec, name), unit) for name, (words, unit) in _LIMIT_WORDS.items()
+    name: (words, _range(ProfileSpec, name)[1], unit)
+    for name, (words, unit) in _LIMIT_WORDS.items()
 }
-DWELL_MAX_S = _highest(Waypoint, "dwell_s")
+DWELL_MAX_S = _range(Waypoint, "dwell_s")[1]
+COORDINATE_RANGE_MM = _range(Waypoint, "x_mm")  # a typo beyond, not a place (the model's)
 LABEL_MAX = max_length_of(Waypoint, "label")
 HISTORY_LIMIT = 500
 
@@ -224,8 +227,8 @@ class Draft:
 
     def check_pose(self, x_mm: Any, y_mm: Any) -> tuple[float, float]:
         """(x, y) as floats when the platform can hold still there; DraftError saying why not."""
-        x = finite_number(x_mm, "x", "mm", -1e9, 1e9)
-        y = finite_number(y_mm, "y", "mm", -1e9, 1e9)
+        x = finite_number(x_mm, "x", "mm", *COORDINATE_RANGE_MM)
+        y = finite_number(y_mm, "y", "mm", *COORDINATE_RANGE_MM)
         problems = pose_problems(self.robot, x, y)
         if problems:
             raise DraftError("the platform cannot hold still there: " + "; ".join(problems))

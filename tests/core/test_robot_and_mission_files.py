@@ -161,3 +161,14 @@ def test_an_old_robot_file_with_the_tubes_loads_and_says_where_they_went(tmp_pat
     with pytest.warns(MovedToPlantWarning, match=r"plant file .*tube_diameter_mm -> tube_od_mm"):
         robot = RobotConfig.load(path)
     assert robot == RobotConfig()  # ignored: the tubes belong to the wall now
+
+
+def test_the_paper_example_is_one_copy_the_file() -> None:
+    """The schema's example is missions/paper_example.json itself: the paper's loop without
+    a dwell (the paper states none; the README's 38.658 s needs none)."""
+    from cdpr_core.mission import PAPER_EXAMPLE
+
+    on_disk = json.loads((MISSIONS / "paper_example.json").read_text())
+    assert on_disk == PAPER_EXAMPLE
+    assert Mission.model_json_schema()["examples"] == [on_disk]
+    assert all(w.get("dwell_s", 0) == 0 for w in on_disk["waypoints"])

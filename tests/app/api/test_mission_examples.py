@@ -78,3 +78,12 @@ def test_a_missions_folder_of_ones_own_keeps_working(
     # Its own paper_example hides the shipped one, and is the user's to change.
     own = client.get("/api/v1/missions/paper_example", headers=VIEWER).json()
     assert own["read_only"] is False
+
+
+def test_the_rest_examples_are_the_shipped_paper_example(client: TestClient) -> None:
+    """One paper example: the OpenAPI document shows the file the console ships."""
+    from cdpr_core.mission import PAPER_EXAMPLE, PAPER_EXAMPLE_PATH
+
+    assert PAPER_EXAMPLE_PATH == EXAMPLES_DIR / "paper_example.json"
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["PlanRequest"]["examples"] == [{"mission": PAPER_EXAMPLE}]

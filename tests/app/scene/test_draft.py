@@ -7,9 +7,11 @@ import threading
 from typing import Any
 
 import pytest
+from pydantic import BaseModel, ValidationError
 
 from app.scene.draft import PROFILE_KINDS, Draft, DraftError, DraftState, ProfileChoice
-from cdpr_core import Mission, RobotConfig, plan_id_for
+from cdpr_core import Mission, ProfileSpec, RobotConfig, Waypoint, plan_id_for
+from cdpr_core.mission import field_bounds
 
 
 @pytest.fixture
@@ -201,3 +203,42 @@ def test_listeners_hear_each_change_outside_the_lock(draft: Draft) -> None:
     draft.add(1100.0, 800.0)
     draft.undo()
     assert heard == [1, 2, 1]
+
+
+@pytest.mark.parametrize(
+    ("setting", "model", "field"),
+    [
+        ("v_max_mm_s", ProfileSpec, "v_max_mm_s"),
+        ("a_max_mm_s2", ProfileSpec, "a_max_mm_s2"),
+        ("j_max_mm_s3", ProfileSpec, "j_max_mm_s3"),
+        ("dwell", Waypoint, "dwell_s"),
+    ],
+)
+def test_the_drafts_limits_are_the_mission_models(
+    draft: Draft, setting: str, model: type[BaseModel], field: str
+) -> None:
+    """Change a bound in cdpr_core.mission and the draft follows: the model's highest value
+    is accepted, the next float above it refused in words, as the model refuses it."""
+    high = field_bounds(model, field)[1]
+    assert high is not None
+    above = math.nextafter(high, math.inf)
+    valid: dict[str, Any] = (
+        {"x_mm": 1.0, "y_mm": 1.0}
+        if model is Waypoint
+        else {"kind": "s_curve", "v_max_mm_s": 1.0, "a_max_mm_s2": 1.0, "j_max_mm_s3": 1.0}
+    )
+    model.model_validate({**valid, field: high})
+    with pytest.raises(ValidationError) as refused:
+        model.model_validate({**valid, field: above})
+    assert [e["loc"] for e in refused.value.errors()] == [(field,)]
+    draft.add(1000.0, 800.0)
+    if setting == "dwell":
+        draft.set_field(0, "dwell_s", high)
+        with pytest.raises(DraftError, match=f"between 0 and {high:g}"):
+            draft.set_field(0, "dwell_s", above)
+        return
+    kind = "s_curve" if setting == "j_max_mm_s3" else "trapezoid"
+    draft.set_profile(kind=kind, **{setting: high})
+    draft.state.profile.to_spec()  # the model takes the draft's highest value
+    with pytest.raises(DraftError, match="between 0 and"):
+        draft.set_profile(**{setting: above})

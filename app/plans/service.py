@@ -10,6 +10,8 @@ deterministic.
 
 from __future__ import annotations
 
+import csv
+import io
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -17,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from app.errors import AppError, NotFoundError
+from app.errors import InvalidFieldError, NotFoundError
 from app.plans.ordering import (
     OrderingJob,
     PlanProgress,
@@ -218,9 +220,8 @@ def plan_nbytes(plan: Plan) -> int:
 def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:
     """Columns of every k-th sample (k = control rate / rate_hz), always with the last one."""
     if not np.isfinite(rate_hz) or rate_hz <= 0 or rate_hz > plan.control_rate_hz:
-        raise AppError(
+        raise InvalidFieldError(
             f"rate_hz must be above 0 and at most the control rate {plan.control_rate_hz:g} Hz",
-            status_override=422,
             field="rate_hz",
         )
     step = max(1, round(plan.control_rate_hz / rate_hz))
@@ -246,8 +247,14 @@ def decimated_samples(plan: Plan, rate_hz: float) -> dict[str, Any]:
 
 
 def samples_csv(samples: dict[str, Any]) -> str:
+    """The decimated samples as CSV: a header of the column names, one row a sample.
+
+    Every cell is a number (floats as repr, the shortest that reads back the same), so no
+    cell can start a spreadsheet formula; findings' exports guard their text cells."""
     names = samples["columns"]
     cols = [samples["data"][n] for n in names]
-    lines = [",".join(names)]
-    lines += [",".join(repr(v) for v in row) for row in zip(*cols, strict=True)]
-    return "\n".join(lines) + "\n"
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(names)
+    writer.writerows(zip(*cols, strict=True))
+    return out.getvalue()

@@ -31,6 +31,7 @@ from app.api import (
 from app.api import plant as plant_api
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
+from app.api.wire.openapi import install_schema_names, operation_id
 from app.auth import TokenRegistry, load_or_create_tokens
 from app.drive.build import build_drive
 from app.findings.build import build_findings
@@ -159,8 +160,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         docs_url=None,  # FastAPI's pages load from a CDN: app.api.docs serves them offline
         redoc_url=None,  # no ReDoc: its build loads a logo from its maker's CDN
+        generate_unique_id_function=operation_id,  # create_mission, not ..._api_v1_missions_post
     )
     install_problem_handlers(app)
+    install_schema_names(app)
     for router in (
         health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
         captures.router, plant_api.router,

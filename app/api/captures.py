@@ -20,6 +20,7 @@ from PIL import Image
 from app.api.deps import ServicesDep, Viewer
 from app.api.runs import RunIdPath
 from app.api.schemas import Problem
+from app.api.wire.runs import CaptureList
 from app.camera.storage import CaptureCorruptError, CaptureMissingError, encode_png, load_png
 from app.errors import AppError, NotFoundError
 from app.services import Services
@@ -45,6 +46,8 @@ def _cameras(services: Services, run_id: str) -> Any:
 @router.get(
     "/{run_id}/captures",
     summary="The run's captures: pose, footprint, exposure, blur, sharpness, image URL",
+    response_model=CaptureList,
+    response_model_exclude_unset=True,
     responses=ERRORS,
 )
 def list_captures(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:

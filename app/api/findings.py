@@ -11,6 +11,7 @@ from pydantic import BeforeValidator
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer
 from app.api.schemas import Problem
+from app.api.wire.system import ActionPage
 from app.findings.exports import findings_csv, pdf_file_name, report_csv, report_pdf
 from app.findings.schemas import FindingHistory, FindingIn, FindingOut, FindingPage
 from app.findings.store import PAGE_MAX, FindingFilter
@@ -208,6 +209,7 @@ def run_report_pdf(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> Respo
 
 
 @router.get("/actions", summary="Who did what: every recorded write, newest first",
+            response_model=ActionPage, response_model_exclude_unset=True,
             responses=ERRORS)  # fmt: skip
 def list_actions(
     services: ServicesDep,

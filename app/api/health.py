@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter
 
 from app.api.deps import ServicesDep, Viewer
 from app.api.schemas import Health
+from cdpr_core import RobotConfig
 
 VERSION = "0.1.0"
 router = APIRouter(tags=["system"])
@@ -18,6 +17,6 @@ def health() -> Health:
     return Health(version=VERSION)
 
 
-@router.get("/robot", summary="The robot file in use")
-def robot(services: ServicesDep, _: Viewer) -> dict[str, Any]:
-    return services.robot.model_dump()
+@router.get("/robot", response_model=RobotConfig, summary="The robot file in use")
+def robot(services: ServicesDep, _: Viewer) -> RobotConfig:
+    return services.robot

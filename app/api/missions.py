@@ -2,24 +2,25 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Response, status
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer
-from app.api.schemas import (
+from app.api.schemas import MissionIn, MissionList, MissionOut, Problem
+from app.errors import AppError
+from app.missions.store import (
     MISSION_NAME_MAX,
     MISSION_NAME_PATTERN,
-    MissionIn,
-    MissionList,
-    MissionOut,
-    Problem,
+    MissionEntry,
+    MissionNameError,
+    validate_mission_name,
 )
-from app.errors import AppError
-from app.missions.store import MissionEntry, MissionNameError, validate_mission_name
 
 router = APIRouter(prefix="/missions", tags=["missions"])
-ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)}
+ERRORS: dict[int | str, dict[str, Any]] = {
+    code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)
+}
 NamePath = Annotated[
     str,
     Path(

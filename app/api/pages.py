@@ -43,6 +43,7 @@ from app.api.deps import (
 )
 from app.api.origin import require_own_origin
 from app.api.schemas import Problem
+from app.api.wire.scene import SceneState
 from app.auth import UnauthorizedError
 from app.errors import AppError, ForbiddenError, NotFoundError
 from app.scene.who import OPERATOR_HEADER, header_value
@@ -201,6 +202,8 @@ def scene_page(request: Request, services: ServicesDep, _: Operator) -> Response
 @router.get(
     "/scene/state",
     summary="The scene's shared state: draft, preview, clients",
+    response_model=SceneState,
+    response_model_exclude_unset=True,
     responses={404: {"model": Problem, "description": "The 3D scene is not running"}},
 )
 def scene_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:

@@ -9,12 +9,13 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
+from app.api.wire.system import PlanProgress
 from app.errors import AppError
 from app.plans.service import decimated_samples, samples_csv
 from cdpr_core import Plan
 
 router = APIRouter(prefix="/plans", tags=["plans"])
-ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 422)}
+ERRORS: dict[int | str, dict[str, Any]] = {c: {"model": Problem} for c in (401, 403, 404, 422)}
 PlanIdPath = Annotated[str, Path(max_length=64, description="plan_id from POST /plans")]
 
 
@@ -65,6 +66,8 @@ async def create_plan(
 @router.get(
     "/progress",
     summary="Fastest orders being sought now, each with the fraction done (0..1)",
+    response_model=PlanProgress,
+    response_model_exclude_unset=True,
     responses=ERRORS,
 )
 def plan_progress(services: ServicesDep, _: Viewer) -> dict[str, Any]:

@@ -15,12 +15,15 @@ from app.api.schemas import (
     RunList,
     RunOut,
 )
+from app.api.wire.runs import RunEvents, RunReport, TelemetryPage
 from app.idempotency import IdempotencyStore
 from app.runs.continuation import continue_run
 from app.runs.store import TELEMETRY_PAGE_DEFAULT, TELEMETRY_PAGE_MAX
 
 router = APIRouter(prefix="/runs", tags=["runs"])
-ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 422)}
+ERRORS: dict[int | str, dict[str, Any]] = {
+    code: {"model": Problem} for code in (401, 403, 404, 409, 422)
+}
 RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
 
 
@@ -187,6 +190,7 @@ def abort_run(run_id: RunIdPath, services: ServicesDep, who: OperatorWho) -> Run
 
 
 @router.get("/{run_id}/events", summary="State changes, faults and captures, in order",
+            response_model=RunEvents, response_model_exclude_unset=True,
             responses=ERRORS)  # fmt: skip
 def run_events(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
     return {"run_id": run_id, "events": services.dispatcher.events(run_id)}
@@ -194,6 +198,7 @@ def run_events(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str,
 
 @router.get("/{run_id}/report",
             summary="Inspection report: per defect the target, reached position, error, time",
+            response_model=RunReport, response_model_exclude_unset=True,
             responses=ERRORS)  # fmt: skip
 def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:
     # With the wall place, the finding, who ran it and the work order (app/findings).
@@ -203,6 +208,7 @@ def run_report(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str,
 
 @router.get("/{run_id}/telemetry",
             summary="Measured samples of the run (about 50 Hz; decimated once old), by pages",
+            response_model=TelemetryPage, response_model_exclude_unset=True,
             responses=ERRORS)  # fmt: skip
 def run_telemetry(
     run_id: RunIdPath,

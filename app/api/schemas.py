@@ -115,7 +115,8 @@ class PlanRequest(BaseModel):
         extra="forbid",
         json_schema_extra={
             "examples": [{"mission": PAPER_EXAMPLE}],
-            "oneOf": [{"required": ["mission"]}, {"required": ["mission_name"]}],
+            # No JSON Schema "oneOf" for the rule: bare "required" branches made generated
+            # clients type the whole body as Any. The validator below keeps the rule (422).
         },
     )
 

@@ -21,8 +21,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# Strict (pyproject's [tool.mypy]) on the engine and the console alike.
 typecheck: $(STAMP)
-	$(BIN)/mypy cdpr_core
+	$(BIN)/mypy --strict cdpr_core app
 
 # The browser tests drive Debian's Chromium; install it when it is missing (needs root).
 browser:

@@ -80,7 +80,15 @@ def build_services(settings: Settings) -> Services:
         if wall is None
         else build_captures(settings, robot, runs, wall, plant=lambda: plant.plant)
     )
-    services = Services(
+    dispatcher = Dispatcher(
+        drive,
+        runs,
+        robot,
+        clock=settings.clock,
+        cameras=cameras,
+        station=lambda: plant.station,
+    )
+    return Services(
         settings=settings,
         robot=robot,
         tokens=tokens,
@@ -95,19 +103,11 @@ def build_services(settings: Settings) -> Services:
         plant=plant,
         runs=runs,
         drive=drive,
-        dispatcher=Dispatcher(
-            drive,
-            runs,
-            robot,
-            clock=settings.clock,
-            cameras=cameras,
-            station=lambda: plant.station,
-        ),
+        dispatcher=dispatcher,
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
+        findings=build_findings(settings, dispatcher, plant.plant),
         captures=cameras,
     )
-    services.findings = build_findings(settings, services.dispatcher, plant.plant)
-    return services
 
 
 def stop_services(services: Services) -> None:
@@ -120,8 +120,7 @@ def stop_services(services: Services) -> None:
     services.plans.close()
     services.runs.close()
     services.idempotency.close()
-    if services.findings is not None:
-        services.findings.store.close()
+    services.findings.store.close()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from app.auth import TokenRegistry
+from app.drive.canopen.master import CanopenDrive
+from app.drive.simulator import SimulatedDrive
+from app.findings.service import FindingService
+from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
 from app.plans import PlanService
 from app.plant import PlantService
+from app.runs.captures import CaptureJobs
+from app.runs.dispatcher import Dispatcher
+from app.runs.store import RunStore
 from app.settings import Settings
 from cdpr_core import RobotConfig
+
+if TYPE_CHECKING:  # viser is imported only when the scene is on (app/main.py)
+    from app.scene import Scene
 
 
 @dataclass
@@ -21,10 +31,11 @@ class Services:
     missions: MissionStore
     plans: PlanService
     plant: PlantService
-    runs: Any = None  # app.runs.store.RunStore
-    drive: Any = None  # app.drive.protocol.Drive (the simulator here)
-    dispatcher: Any = None  # app.runs.dispatcher.Dispatcher
-    idempotency: Any = None  # app.idempotency.IdempotencyStore
-    scene: Any = None  # app.scene (the viser scene), when enabled
-    captures: Any = None  # app.runs.captures.CaptureJobs, when the camera is enabled
-    findings: Any = None  # app.findings.service.FindingService (also who did what)
+    runs: RunStore
+    # What app/drive/build.py makes; both also take injected faults (POST /drive/sim/faults).
+    drive: SimulatedDrive | CanopenDrive
+    dispatcher: Dispatcher
+    idempotency: IdempotencyStore
+    findings: FindingService  # findings, their audit, and who did what
+    captures: CaptureJobs | None = None  # None: the camera is off
+    scene: Scene | None = None  # None: the 3D scene is off (or not started yet)

@@ -244,14 +244,16 @@ async def scene_socket(websocket: WebSocket) -> None:
         await websocket.close(code=1008, reason=refusal[:120])
         return
     protocol = offered[0]
-    upstream_url = f"ws://127.0.0.1:{services.scene.port}"
+    scene = services.scene
+    assert scene is not None  # refused above when it is not running
+    upstream_url = f"ws://127.0.0.1:{scene.port}"
     try:
         upstream = await connect(
             upstream_url,
             # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
             # ... and who is behind it, for the record of who did what (app/scene/who.py)
             additional_headers={
-                **services.scene.upstream_headers,
+                **scene.upstream_headers,
                 OPERATOR_HEADER: header_value(name),
             },
             subprotocols=[protocol],

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import html
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 RGB = tuple[int, int, int]
+# The colours a notice to operators may have (the ones viser's notifications take that
+# the scene uses: blue tells, yellow refuses, red reports a failure, green confirms).
+NoticeColor = Literal["blue", "yellow", "red", "green"]
 
 CABLE_DRIVEN: RGB = (235, 110, 20)  # L2, L3: wound by the winches
 CABLE_PASSIVE: RGB = (40, 120, 230)  # L1, L4: constant-force string pots

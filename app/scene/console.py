@@ -34,9 +34,10 @@ from app.runs.continuation import continue_run
 from app.scene import gate
 from app.scene.addressing import addresses, default_label, frame_of, in_frame_form, where_words
 from app.scene.camera_feed import CameraFeed
-from app.scene.colors import margin_legend_html
+from app.scene.colors import NoticeColor, margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
 from app.scene.live import LiveFeed, LiveState
+from app.scene.needs import SceneServices
 from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
@@ -98,7 +99,7 @@ def _action(
         method: Callable[Concatenate[Scene, Any, P], None],
     ) -> Callable[Concatenate[Scene, Any, P], None]:
         @functools.wraps(method)
-        def run(self: Scene, client: Any, *args: P.args, **kwargs: P.kwargs) -> None:
+        def run(self: Scene, client: Any, /, *args: P.args, **kwargs: P.kwargs) -> None:
             try:
                 method(self, client, *args, **kwargs)
             except (DraftError, ClickError) as exc:
@@ -129,7 +130,9 @@ class Preview:
 class Scene:
     """The 3D scene of the console (see the module docstring)."""
 
-    def __init__(self, services: Any, *, workspace_resolution_mm: float = WORKSPACE_RESOLUTION_MM):
+    def __init__(
+        self, services: SceneServices, *, workspace_resolution_mm: float = WORKSPACE_RESOLUTION_MM
+    ):
         self.services = services
         self.robot = services.robot
         self.draft = Draft(self.robot)
@@ -185,14 +188,15 @@ class Scene:
         self.draft.on_change(self._draft_changed)
         self._draft_changed(self.draft.state)
         self._watch = RunWatch(
-            self.services,
+            self.services.dispatcher,
+            self.services.drive,
             self._view,
             self._panel,
             tell_all=lambda *args, **kwargs: self.tell_all(*args, **kwargs),
             draft_name=lambda: self.draft.state.name,
             refresh_lists=self._refresh_lists,
         )
-        cameras = getattr(self.services, "captures", None)
+        cameras = self.services.captures
         if cameras is not None:  # footprints on the wall, the latest picture in the Run tab
             feed = CameraFeed(self._view, self._panel, cameras.data_dir)
             cameras.add_listener(feed.captured)
@@ -309,12 +313,16 @@ class Scene:
 
     # -- telling operators -------------------------------------------------------------------
 
-    def tell(self, client: Notifiable | None, title: str, body: str, color: str = "blue") -> None:
+    def tell(
+        self, client: Notifiable | None, title: str, body: str, color: NoticeColor = "blue"
+    ) -> None:
         """Say something in the message line (every operator shares the panel)."""
         log.info("scene: %s: %s", title, body)
         self._show_message(title, body, color)
 
-    def tell_all(self, title: str, body: str, color: str = "blue", notify: bool = False) -> None:
+    def tell_all(
+        self, title: str, body: str, color: NoticeColor = "blue", notify: bool = False
+    ) -> None:
         """Say something to everyone; ``notify`` also pops it up (rare events only: notices
         stack over the scene's top left, where the wall is)."""
         log.info("scene (all): %s: %s", title, body)
@@ -532,7 +540,7 @@ class Scene:
         self._update_dispatch()
 
     @_action("Profile not changed")
-    def set_profile(self, client: Any, **changes: Any) -> None:
+    def set_profile(self, client: Any, /, **changes: Any) -> None:
         try:
             self.draft.set_profile(**changes)
         finally:

@@ -52,11 +52,13 @@ class PlanTrack:
 
     def position_at(self, t_s: float) -> Array:
         """Platform position (2,) mm at time t_s (clamped to the plan)."""
-        return self.position_mm[self.index_at(t_s)]
+        position_mm: Array = self.position_mm[self.index_at(t_s)]
+        return position_mm
 
     def lengths_at(self, t_s: float) -> Array:
         """Cable lengths L1..L4 (4,) mm at time t_s."""
-        return self.cable_length_mm[self.index_at(t_s)]
+        lengths_mm: Array = self.cable_length_mm[self.index_at(t_s)]
+        return lengths_mm
 
 
 class MeasuredTrack:

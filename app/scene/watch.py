@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from app.drive.protocol import Drive
 from app.errors import AppError
+from app.runs.dispatcher import Dispatcher
 from app.scene.live import LiveState
 from app.scene.panel import ControlPanel
 from app.scene.summary import events_md, live_md, run_label, status_html
@@ -36,14 +38,17 @@ class RunWatch:
 
     def __init__(
         self,
-        services: Any,
+        dispatcher: Dispatcher | None,
+        drive: Drive | None,
         view: WallView,
         panel: ControlPanel,
         tell_all: TellAll,
         draft_name: Callable[[], str],
         refresh_lists: Callable[[], None],
     ) -> None:
-        self.services = services
+        # None: a scene shown without a run store (only the drive's own telemetry).
+        self._dispatcher = dispatcher
+        self._drive = drive
         self._view = view
         self._panel = panel
         self._tell_all = tell_all
@@ -67,11 +72,11 @@ class RunWatch:
 
     def read(self) -> Mapping[str, Any] | None:
         """The dispatcher's snapshot (or, without one, the drive's telemetry)."""
-        dispatcher = self.services.dispatcher
+        dispatcher = self._dispatcher
         if dispatcher is not None:
             snapshot: Mapping[str, Any] = dispatcher.snapshot()
             return snapshot
-        drive = self.services.drive
+        drive = self._drive
         return None if drive is None else {"drive": drive.telemetry().to_dict()}
 
     @property
@@ -96,9 +101,9 @@ class RunWatch:
         if run_id is None or live.run_state != "running" or (live.progress or 0.0) > 0.0:
             return live
         approach = self._approach.get(run_id)
-        if approach is None and self.services.dispatcher is not None:
+        if approach is None and self._dispatcher is not None:
             try:
-                events = self.services.dispatcher.events(run_id)
+                events = self._dispatcher.events(run_id)
             except AppError:
                 events = []
             approach = any(
@@ -179,10 +184,10 @@ class RunWatch:
 
     def _tell_run_end(self, run_id: str) -> bool:
         """Tell everyone how ``run_id`` ended; False while it is still active."""
-        if self.services.dispatcher is None:
+        if self._dispatcher is None:
             return True
         try:
-            info = self.services.dispatcher.get_run(run_id)
+            info = self._dispatcher.get_run(run_id)
         except AppError:
             return True
         if info.active:
@@ -196,10 +201,10 @@ class RunWatch:
     def _show_events(self, run_id: str | None) -> None:
         events: list[dict[str, Any]] = []
         label: str | None = None
-        if run_id is not None and self.services.dispatcher is not None:
+        if run_id is not None and self._dispatcher is not None:
             try:
-                events = self.services.dispatcher.events(run_id)
-                info = self.services.dispatcher.get_run(run_id)
+                events = self._dispatcher.events(run_id)
+                info = self._dispatcher.get_run(run_id)
                 label = run_label(run_id, info.mission_name, getattr(info, "created_at", None))
             except AppError:
                 events = []

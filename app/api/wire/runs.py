@@ -68,7 +68,7 @@ class Capture(WireOut):
     footprint and exposure figures come beside these)."""
 
     waypoint: int = Field(description="The waypoint's index in the mission (0 first)")
-    state: str = Field(description="pending, done or failed")
+    state: str = Field(description="pending, stored or failed")
     at: str | None = Field(description="ISO 8601 UTC")
     image: str | None = Field(description="The PNG's content name (None: no picture)")
     image_present: bool

@@ -23,6 +23,7 @@ from app.api.schemas import Problem
 from app.api.wire.runs import CaptureList
 from app.camera.storage import CaptureCorruptError, CaptureMissingError, encode_png, load_png
 from app.errors import AppError, NotFoundError
+from app.runs.captures import CaptureJobs
 from app.services import Services
 
 router = APIRouter(prefix="/runs", tags=["runs"])
@@ -34,7 +35,7 @@ WaypointPath = Annotated[
 ]
 
 
-def _cameras(services: Services, run_id: str) -> Any:
+def _cameras(services: Services, run_id: str) -> CaptureJobs:
     services.dispatcher.get_run(run_id)  # 404 in words for an unknown run
     if services.captures is None:
         raise NotFoundError(

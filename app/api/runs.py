@@ -18,7 +18,9 @@ from app.api.schemas import (
 from app.api.wire.runs import RunEvents, RunReport, TelemetryPage
 from app.idempotency import IdempotencyStore
 from app.runs.continuation import continue_run
+from app.runs.models import RunInfo
 from app.runs.store import TELEMETRY_PAGE_DEFAULT, TELEMETRY_PAGE_MAX
+from app.services import Services
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 ERRORS: dict[int | str, dict[str, Any]] = {
@@ -27,18 +29,18 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 RunIdPath = Annotated[str, Path(max_length=64, description="run_id from POST /runs")]
 
 
-def _out(run: Any, links: dict[str, Any] | None = None) -> RunOut:
+def _out(run: RunInfo, links: dict[str, Any] | None = None) -> RunOut:
     extra = {} if links is None else {k: links[k] for k in ("continues", "continued_by")}
     return RunOut.model_validate({**run.to_dict(), **extra})
 
 
-def _linked(services: Any, runs: list[Any]) -> list[RunOut]:
+def _linked(services: Services, runs: list[RunInfo]) -> list[RunOut]:
     """Runs with their continuation links (issue 15), read in one query."""
     links = services.runs.continuation_links([r.run_id for r in runs])
     return [_out(r, links[r.run_id]) for r in runs]
 
 
-def _linked_one(services: Any, run: Any) -> RunOut:
+def _linked_one(services: Services, run: RunInfo) -> RunOut:
     """One run with its links: every answer about a run carries them alike."""
     return _linked(services, [run])[0]
 

@@ -31,6 +31,7 @@ from app.api import (
 from app.api import plant as plant_api
 from app.api.limits import BodySizeLimit
 from app.api.problems import install_problem_handlers
+from app.api.wire.openapi import install_schema_names, operation_id
 from app.auth import TokenRegistry, load_or_create_tokens
 from app.drive import Drive
 from app.drive.build import build_drive
@@ -90,7 +91,7 @@ def build_services(
         dispatcher = Dispatcher(
             drive, runs, robot, clock=settings.clock, cameras=cameras, station=lambda: plant.station
         )
-    services = Services(
+    return Services(
         settings=settings,
         robot=robot,
         tokens=tokens,
@@ -107,10 +108,9 @@ def build_services(
         drive=drive,
         dispatcher=dispatcher,
         idempotency=IdempotencyStore(settings.data_dir / "idempotency.sqlite3"),
+        findings=build_findings(settings, dispatcher, plant.plant),
         captures=cameras,
     )
-    services.findings = build_findings(settings, services.dispatcher, plant.plant)
-    return services
 
 
 def stop_services(services: Services) -> None:
@@ -123,8 +123,7 @@ def stop_services(services: Services) -> None:
     services.plans.close()
     services.runs.close()
     services.idempotency.close()
-    if services.findings is not None:
-        services.findings.store.close()
+    services.findings.store.close()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -163,8 +162,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         docs_url=None,  # FastAPI's pages load from a CDN: app.api.docs serves them offline
         redoc_url=None,  # no ReDoc: its build loads a logo from its maker's CDN
+        generate_unique_id_function=operation_id,  # create_mission, not ..._api_v1_missions_post
     )
     install_problem_handlers(app)
+    install_schema_names(app)
     for router in (
         health.router, missions.router, plans.router, runs.router, drive.router, telemetry.router,
         captures.router, plant_api.router,

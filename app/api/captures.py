@@ -20,8 +20,10 @@ from PIL import Image
 from app.api.deps import ServicesDep, Viewer
 from app.api.runs import RunIdPath
 from app.api.schemas import Problem
+from app.api.wire.runs import CaptureList
 from app.camera.storage import CaptureCorruptError, CaptureMissingError, encode_png, load_png
 from app.errors import InvalidFieldError, NotFoundError
+from app.runs.captures import CaptureJobs
 from app.services import Services
 
 router = APIRouter(prefix="/runs", tags=["runs"])
@@ -33,7 +35,7 @@ WaypointPath = Annotated[
 ]
 
 
-def _cameras(services: Services, run_id: str) -> Any:
+def _cameras(services: Services, run_id: str) -> CaptureJobs:
     services.dispatcher.get_run(run_id)  # 404 in words for an unknown run
     if services.captures is None:
         raise NotFoundError(
@@ -45,6 +47,8 @@ def _cameras(services: Services, run_id: str) -> Any:
 @router.get(
     "/{run_id}/captures",
     summary="The run's captures: pose, footprint, exposure, blur, sharpness, image URL",
+    response_model=CaptureList,
+    response_model_exclude_unset=True,
     responses=ERRORS,
 )
 def list_captures(run_id: RunIdPath, services: ServicesDep, _: Viewer) -> dict[str, Any]:

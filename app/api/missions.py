@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Request, Response, status
 
@@ -19,7 +19,9 @@ from app.api.schemas import (
 from app.missions.store import MissionEntry, validate_mission_name
 
 router = APIRouter(prefix="/missions", tags=["missions"])
-ERRORS = {code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)}
+ERRORS: dict[int | str, dict[str, Any]] = {
+    code: {"model": Problem} for code in (401, 403, 404, 409, 412, 422, 428)
+}
 NamePath = Annotated[
     str,
     Path(

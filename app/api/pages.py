@@ -43,6 +43,7 @@ from app.api.deps import (
 from app.api.origin import require_own_origin
 from app.api.schemas import Problem
 from app.api.static_files import NO_CACHE, page_files
+from app.api.wire.scene import SceneState
 from app.auth import UnauthorizedError
 from app.errors import AppError, ForbiddenError, NotFoundError
 from app.scene.who import OPERATOR_HEADER, header_value
@@ -188,6 +189,8 @@ def scene_page(request: Request, services: ServicesDep, _: Operator) -> Response
 @router.get(
     "/scene/state",
     summary="The scene's shared state: draft, preview, clients",
+    response_model=SceneState,
+    response_model_exclude_unset=True,
     responses={404: {"model": Problem, "description": "The 3D scene is not running"}},
 )
 def scene_state(services: ServicesDep, _: Viewer) -> dict[str, Any]:
@@ -228,14 +231,16 @@ async def scene_socket(websocket: WebSocket) -> None:
         await websocket.close(code=1008, reason=refusal[:120])
         return
     protocol = offered[0]
-    upstream_url = f"ws://127.0.0.1:{services.scene.port}"
+    scene = services.scene
+    assert scene is not None  # refused above when it is not running
+    upstream_url = f"ws://127.0.0.1:{scene.port}"
     try:
         upstream = await connect(
             upstream_url,
             # viser's port admits only this key (app/scene/gate.py), and no Origin: sent none
             # ... and who is behind it, for the record of who did what (app/scene/who.py)
             additional_headers={
-                **services.scene.upstream_headers,
+                **scene.upstream_headers,
                 OPERATOR_HEADER: header_value(name),
             },
             subprotocols=[protocol],

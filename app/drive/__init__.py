@@ -2,6 +2,7 @@
 simulator built the way a real drive behaves (see docs/drive.md)."""
 
 from app.drive.faults import EMCY_CODES, Fault, FaultCode, FaultKind
+from app.drive.motion import Motion
 from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.simulator import SimulatedDrive, SimulatorConfig
 from app.drive.state_machine import Command, DriveState
@@ -18,6 +19,7 @@ __all__ = [
     "Fault",
     "FaultCode",
     "FaultKind",
+    "Motion",
     "ServoTuning",
     "SimulatedDrive",
     "SimulatorConfig",

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.drive.faults import Fault
+from app.drive.motion import Motion
 from app.drive.state_machine import DriveState
 
 Array = NDArray[np.float64]
@@ -36,14 +37,14 @@ class DriveTelemetry:
 
     ``position_mm`` is estimated from the string-pot sensors L1, L4 (None when their
     readings meet no pose); ``drive_position_mm`` from the winch encoders L2, L3.
-    ``motion`` is the reference's mode: hold, stream, extrapolate, ramp or brake.
+    ``motion`` is where the reference came from in the last cycle (``Motion``).
     """
 
     t_s: float
     state: DriveState
     homed: bool
     at_rest: bool
-    motion: str
+    motion: Motion
     control_rate_hz: float
     quick_stop_decel_mm_s2: float
     setpoint_mm: tuple[float, float]
@@ -67,7 +68,7 @@ class DriveTelemetry:
             "state": str(self.state),
             "homed": self.homed,
             "at_rest": self.at_rest,
-            "motion": self.motion,
+            "motion": str(self.motion),
             "control_rate_hz": self.control_rate_hz,
             "quick_stop_decel_mm_s2": self.quick_stop_decel_mm_s2,
             "setpoint_mm": {"L2": self.setpoint_mm[0], "L3": self.setpoint_mm[1]},
@@ -110,7 +111,7 @@ class DriveTrace:
     """What the drive measured in each of the k cycles of one ``sync``.
 
     cycle (k,) int: the drive's cycle counter; t_s (k,); state (k,) object: DriveState;
-    motion (k,) object: where the reference came from (stream, hold, extrapolate, ramp, brake);
+    motion (k,) object: the ``Motion`` of each cycle (where the reference came from);
     sequence (k,) int: the sequence number of the streamed setpoint executed in that cycle
     (its index in the order received), -1 where the drive made the reference itself
     (hold, ramp, extrapolation); setpoint_mm (k, 2); cable_length_mm (k, 4) (L1, L4 as the

@@ -1,7 +1,7 @@
 """The position reference the winches follow, cycle by cycle: streamed setpoints, or the
 drive's own motion when the stream is cut or a stop is asked for.
 
-Modes:
+Modes (``app.drive.motion.Motion``; ``brake`` is the drive's own, never the reference's):
 
     hold         the last reference, held (no stream, or the stream ended)
     stream       setpoints from the feeder's buffer, one per cycle
@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from app.drive.motion import Motion
 from cdpr_core import RobotConfig, cable_lengths_mm, forward_kinematics
 
 Array = NDArray[np.float64]
@@ -42,7 +43,7 @@ class ReferenceGenerator:
         self.robot = robot
         self.ts_s = ts_s
         self.timeout_cycles = timeout_cycles
-        self.mode = "hold"
+        self.mode: Motion = Motion.HOLD
         self.armed = False  # a stream is open: an empty buffer is an underrun, not the end
         self.received = 0  # setpoints accepted since creation (their sequence numbers)
         self._buffer = np.empty((0, 2))
@@ -65,7 +66,7 @@ class ReferenceGenerator:
         new = np.asarray(setpoints_mm, dtype=np.float64).reshape(-1, 2)
         first = self.received
         self.received += new.shape[0]
-        if self.mode == "extrapolate":  # late frames: drop those meant for cycles already past
+        if self.mode is Motion.EXTRAPOLATE:  # late frames: drop those meant for cycles already past
             late = min(self._missed, new.shape[0])
             self._missed -= late
             new = new[late:]
@@ -75,8 +76,8 @@ class ReferenceGenerator:
         self._buffer = np.vstack([remaining, new]) if remaining.size else new
         self._read = 0
         self.armed = True
-        if self.mode in ("hold", "extrapolate") and self.buffered:
-            self.mode = "stream"
+        if self.mode in (Motion.HOLD, Motion.EXTRAPOLATE) and self.buffered:
+            self.mode = Motion.STREAM
             self._starved = self._missed = 0
 
     def end_stream(self) -> None:
@@ -95,7 +96,7 @@ class ReferenceGenerator:
     def hold(self, at_mm: Array | None = None) -> None:
         """Hold at ``at_mm`` (or the current reference); drops the stream."""
         self.discard()
-        self.mode = "hold"
+        self.mode = Motion.HOLD
         if at_mm is not None:
             self.history = np.repeat(np.asarray(at_mm, dtype=np.float64)[None, :], 3, axis=0)
 
@@ -104,38 +105,38 @@ class ReferenceGenerator:
         self.discard()
         p0, direction, speed, _ = self._motion()
         if speed <= _AT_REST_MM_S:
-            self.mode = "hold"
+            self.mode = Motion.HOLD
             return 0.0
         cycles = max(1, math.ceil(speed / decel_mm_s2 / self.ts_s - 1e-9))
         t = np.arange(1, cycles + 1) * self.ts_s
         t_stop = speed / decel_mm_s2
         s = np.where(t < t_stop, speed * t - 0.5 * decel_mm_s2 * t**2, speed**2 / (2 * decel_mm_s2))
-        self._set_track(p0, direction, s, "ramp")
+        self._set_track(p0, direction, s, Motion.RAMP)
         return float(s[-1])
 
     def cycles_left(self) -> int:
         """Cycles the current mode lasts at least (after ``update_mode``), >= 1."""
-        if self.mode == "stream":
+        if self.mode is Motion.STREAM:
             return max(1, self.buffered)
-        if self.mode == "extrapolate":
+        if self.mode is Motion.EXTRAPOLATE:
             return max(1, self.timeout_cycles - self._starved)
-        if self.mode == "ramp":
+        if self.mode is Motion.RAMP:
             return max(1, self._track.shape[0] - self._track_read)
         return UNBOUNDED
 
     def update_mode(self) -> str | None:
         """Switch mode where the current one ran out; returns "underrun", "stream_lost" or
         "ramp_done" when that happened, else None."""
-        if self.mode == "stream" and self.buffered == 0:
+        if self.mode is Motion.STREAM and self.buffered == 0:
             if not self.armed:
-                self.mode = "hold"
+                self.mode = Motion.HOLD
                 return None
             self._start_extrapolation()
             return "underrun"
-        if self.mode == "extrapolate" and self._starved >= self.timeout_cycles:
+        if self.mode is Motion.EXTRAPOLATE and self._starved >= self.timeout_cycles:
             return "stream_lost"
-        if self.mode == "ramp" and self._track_read >= self._track.shape[0]:
-            self.mode = "hold"
+        if self.mode is Motion.RAMP and self._track_read >= self._track.shape[0]:
+            self.mode = Motion.HOLD
             return "ramp_done"
         return None
 
@@ -143,11 +144,11 @@ class ReferenceGenerator:
         """The next ``cycles`` references (cycles, 2) and the sequence number of the streamed
         setpoint each one is (-1 where the drive made it up), without consuming them."""
         none = np.full(cycles, -1, dtype=np.int64)
-        if self.mode == "stream":
+        if self.mode is Motion.STREAM:
             rows = self._buffer[self._read : self._read + cycles]
             seq = self._first_seq + self._read + np.arange(rows.shape[0], dtype=np.int64)
             return rows, seq
-        if self.mode in ("extrapolate", "ramp"):
+        if self.mode in (Motion.EXTRAPOLATE, Motion.RAMP):
             rows = self._track[self._track_read : self._track_read + cycles]
             if rows.shape[0] < cycles:
                 rows = np.vstack([rows, np.repeat(self._track[-1:], cycles - rows.shape[0], 0)])
@@ -159,13 +160,13 @@ class ReferenceGenerator:
         n = references_mm.shape[0]
         if n == 0:
             return
-        if self.mode == "stream":
+        if self.mode is Motion.STREAM:
             self._read += n
-        elif self.mode == "extrapolate":
+        elif self.mode is Motion.EXTRAPOLATE:
             self._track_read += n
             self._starved += n
             self._missed += n
-        elif self.mode == "ramp":
+        elif self.mode is Motion.RAMP:
             self._track_read += n
         self.history = np.vstack([self.history, references_mm[-3:]])[-3:]
 
@@ -194,10 +195,10 @@ class ReferenceGenerator:
             s = np.where(t < t_stop, speed * t - 0.5 * decel * t**2, speed**2 / (2 * decel))
         else:
             s = speed * t
-        self._set_track(p0, direction, s, "extrapolate")
+        self._set_track(p0, direction, s, Motion.EXTRAPOLATE)
         self._starved = self._missed = 0
 
-    def _set_track(self, p0: Array, direction: Array, s_mm: Array, mode: str) -> None:
+    def _set_track(self, p0: Array, direction: Array, s_mm: Array, mode: Motion) -> None:
         points = p0[None, :] + s_mm[:, None] * direction[None, :]
         self._track = cable_lengths_mm(self.robot, points)[:, 1:3]
         self._track_read = 0

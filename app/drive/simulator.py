@@ -26,6 +26,7 @@ from app.drive.faults import (
     disturbance_for,
     parse_kind,
 )
+from app.drive.motion import Motion
 from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.reference import UNBOUNDED, ReferenceGenerator
 from app.drive.state_machine import ENABLE_PATH, POWERED, Command, DriveState, next_state
@@ -79,6 +80,14 @@ def _run_lengths(flags: NDArray[np.bool_], carried: int) -> NDArray[np.int64]:
     last_false = np.maximum.accumulate(np.where(flags, -1, idx))
     runs = np.where(last_false < 0, idx + 1 + carried, idx - last_false)
     return np.where(flags, runs, 0)
+
+
+def _filled(n: int, member: object) -> NDArray[np.object_]:
+    """(n,) object array of ``member`` itself: ``np.full`` would store a StrEnum member as a
+    plain str, and the trace promises DriveState and Motion members."""
+    out = np.empty(n, dtype=object)
+    out[:] = member
+    return out
 
 
 @dataclass
@@ -207,7 +216,7 @@ class SimulatedDrive:
                     f"the drive is {self._state}: enable it before homing",
                     drive_state=str(self._state),
                 )
-            if self._ref.mode != "hold" or self._ref.buffered or not self._is_still():
+            if self._ref.mode is not Motion.HOLD or self._ref.buffered or not self._is_still():
                 raise ConflictError("the platform is moving: home it when it is at rest")
             home = self.robot.home_mm
             self._place_at(home, cable_lengths_mm(self.robot, home)[0])
@@ -267,7 +276,7 @@ class SimulatedDrive:
             ):
                 if not (math.isfinite(value) and value > 0):
                     raise ValueError(f"{name} must be a positive finite number, got {value}")
-            if self._ref.mode in ("stream", "extrapolate", "ramp") or self._ref.buffered:
+            if self._ref.mode is not Motion.HOLD or self._ref.buffered:
                 raise ConflictError("the drive is moving: configure it when it is at rest")
             self._qs_decel = float(quick_stop_decel_mm_s2)
             if control_rate_hz != self._rate_hz:
@@ -293,7 +302,7 @@ class SimulatedDrive:
                 )
             if not self._homed:
                 raise ConflictError("the drive is not homed: home it before moving")
-            if self._ref.mode == "ramp":
+            if self._ref.mode is Motion.RAMP:
                 raise ConflictError("the drive is stopping: send setpoints once it is at rest")
             if self._disturbance.feeder_stalled:
                 return  # the frames are lost on the way; the feeder cannot tell
@@ -458,7 +467,7 @@ class SimulatedDrive:
         m = self._measure(k)
         n, fault = self._detect(m)
         state = self._state
-        motion = self._ref.mode if self._powered() else "brake"
+        motion = self._ref.mode if self._powered() else Motion.BRAKE
         if m.response is not None:
             self._winch.commit(m.response, m.setpoint, n)
             self._ref.commit(m.setpoint[:n])
@@ -483,8 +492,8 @@ class SimulatedDrive:
         return {
             "cycle": cycles,
             "t_s": t,
-            "state": np.full(n, state, dtype=object),
-            "motion": np.full(n, motion, dtype=object),
+            "state": _filled(n, state),
+            "motion": _filled(n, motion),
             "sequence": m.sequence[:n],
             "setpoint_mm": m.setpoint[:n],
             "cable_length_mm": lengths,
@@ -732,7 +741,7 @@ class SimulatedDrive:
         short = self._torque_short_for_ramp() if self._reaction == "ramp" else None
         if self._reaction == "ramp" and self._powered() and short is None:
             self._ref.ramp_to_rest(self._qs_decel)
-            if self._ref.mode != "ramp":  # already at rest: no ramp to end the reaction
+            if self._ref.mode is not Motion.RAMP:  # already at rest: no ramp to end the reaction
                 self._reaction = "brake"
         else:
             self._reaction = "brake"
@@ -815,14 +824,14 @@ class SimulatedDrive:
         reference = None if np.isnan(ref_pos).any() else (float(ref_pos[0]), float(ref_pos[1]))
         pos = last["position"]
         position = None if np.isnan(pos).any() else (float(pos[0]), float(pos[1]))
-        moving = self._powered() and self._ref.mode != "hold"
+        moving = self._powered() and self._ref.mode is not Motion.HOLD
         s, length = last["sensors"], self._winch.length_mm
         return DriveTelemetry(
             t_s=self._t_s,
             state=self._state,
             homed=self._homed,
             at_rest=not moving and self._is_still(),
-            motion=self._ref.mode if self._powered() else "brake",
+            motion=self._ref.mode if self._powered() else Motion.BRAKE,
             control_rate_hz=self._rate_hz,
             quick_stop_decel_mm_s2=self._qs_decel,
             setpoint_mm=(float(setpoint[0]), float(setpoint[1])),

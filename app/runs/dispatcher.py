@@ -44,6 +44,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
+from app.drive.motion import Motion
 from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
@@ -669,7 +670,7 @@ class Dispatcher:
         if telemetry.state is not DriveState.OPERATION_ENABLED:
             return
         if run.resume_pending:
-            if not (telemetry.at_rest and telemetry.motion == "hold"):
+            if not (telemetry.at_rest and telemetry.motion is Motion.HOLD):
                 return  # still decelerating from the pause
             if run.program.exhausted and run.last_offset == run.program.total - 1:
                 # Paused while settling after the last setpoint: nothing is left to stream,
@@ -731,7 +732,7 @@ class Dispatcher:
                 self.drive.disable()
                 self._disable_at_rest = False
             return
-        dry = int(np.count_nonzero(trace.motion == "extrapolate"))  # the buffer ran dry
+        dry = int(np.count_nonzero(trace.motion == Motion.EXTRAPOLATE))  # the buffer ran dry
         self._cadence["buffer_underrun_cycles"] += dry
         for event in trace.events:
             kind = "fault" if "fault" in event.data else "drive"
@@ -842,7 +843,7 @@ class Dispatcher:
                 and not run.resume_pending
                 and run.program.exhausted
                 and run.last_offset == run.program.total - 1
-                and telemetry.motion == "hold"
+                and telemetry.motion is Motion.HOLD
             ):
                 if run.done_since_s is None:
                     run.done_since_s = telemetry.t_s

@@ -53,6 +53,7 @@ from app.drive.canopen.object_dictionary import (
 from app.drive.canopen.sdo_abort_codes import abort_words
 from app.drive.canopen.twin import DriveTwin
 from app.drive.faults import EMCY_CODES, Fault, FaultCode
+from app.drive.motion import STILL, Motion
 from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import ENABLE_PATH, POWERED, Command, DriveState
 from app.errors import ConflictError
@@ -385,7 +386,7 @@ class CanopenDrive:
                     drive_state=str(self._state),
                 )
             telemetry = self.telemetry()
-            if self._streaming or telemetry.motion != "hold" or not telemetry.at_rest:
+            if self._streaming or telemetry.motion is not Motion.HOLD or not telemetry.at_rest:
                 raise ConflictError("the platform is moving: home it when it is at rest")
             for axis in (0, 1):
                 self._write(axis, 0x6060, 0, cia402.MODE_HOMING, "modes of operation (homing)")
@@ -506,7 +507,7 @@ class CanopenDrive:
                 )
             if not self._homed:
                 raise ConflictError("the drive is not homed: home it before moving")
-            if self._last is not None and self._last.motion == "ramp":
+            if self._last is not None and self._last.motion is Motion.RAMP:
                 raise ConflictError("the drive is stopping: send setpoints once it is at rest")
             if not self._streaming:
                 self._streaming = True
@@ -692,7 +693,7 @@ class CanopenDrive:
                 )
             state = self._state if self._lost is not None else cia402.state_of(cur.word[0])
             states += [state] * cps
-            motions += [("brake" if self._lost is not None else cur.motion)] * cps
+            motions += [(Motion.BRAKE if self._lost is not None else cur.motion)] * cps
             prev = cur
         self._prev_set = prev
         length, fe = np.vstack(cols["length"]), np.vstack(cols["fe"])
@@ -721,8 +722,10 @@ class CanopenDrive:
         setpoint = last.length + last.fe
         both = _solve(self.robot, np.vstack([last.length, setpoint, last.sensor]), (2, 3))
         pos = _solve(self.robot, last.sensor[None, :], (1, 4))[0]
-        motion = "brake" if self._lost is not None or self._state not in POWERED else last.motion
-        at_rest = motion in ("hold", "brake") and float(np.abs(last.speed).max()) < _AT_REST_MM_S
+        motion = (
+            Motion.BRAKE if self._lost is not None or self._state not in POWERED else last.motion
+        )
+        at_rest = motion in STILL and float(np.abs(last.speed).max()) < _AT_REST_MM_S
 
         def xy(p: Array) -> tuple[float, float] | None:
             return None if np.isnan(p).any() else (float(p[0]), float(p[1]))

@@ -13,6 +13,7 @@ import canopen
 from canopen.objectdictionary import ObjectDictionary, ODArray, ODRecord, ODVariable
 
 from app.drive.canopen.errors import CanopenConfigError
+from app.drive.motion import Motion
 
 EDS_PATH = Path(__file__).with_name("cdpr_winch.eds")
 
@@ -71,7 +72,14 @@ RPDO_COB_BASE = {1: 0x200, 2: 0x300}
 TPDO_COB_BASE = {1: 0x180, 2: 0x280, 3: 0x380, 4: 0x480}
 
 # 0x2011 reference source: where the drive's position reference came from in the last cycle.
-MOTIONS = ("hold", "stream", "extrapolate", "ramp", "brake")
+# The order is the object's encoding (0..4): never reorder it.
+MOTIONS: tuple[Motion, ...] = (
+    Motion.HOLD,
+    Motion.STREAM,
+    Motion.EXTRAPOLATE,
+    Motion.RAMP,
+    Motion.BRAKE,
+)
 
 UM_PER_MM = 1000.0
 DECI_N_PER_N = 10.0

@@ -114,6 +114,7 @@ def stop_services(services: Services) -> None:
     if services.scene is not None:
         services.scene.stop()
     services.dispatcher.stop()  # an active run decelerates and is marked interrupted
+    services.drive.close()  # after the dispatcher: a CANopen drive leaves the bus (its twin too)
     if services.captures is not None:  # after the dispatcher: it opens no more exposures
         services.captures.close()
     services.plans.close()

@@ -92,7 +92,7 @@ class Bench:
                 "run_s": run_s,
                 "cpu_s": cpu_s,
                 "stored_s": stored_s,
-                "cadence": dispatcher.cadence(),
+                "cadence": dispatcher.cadence().to_dict(),
             }
         finally:
             dispatcher.stop()

@@ -1,6 +1,7 @@
 """The one place where errors become ``application/problem+json`` (RFC 9457) responses.
 
-AppError -> its status; cdpr_core InputError -> 422 with the fields; PlanningError
+AppError -> its status; app.drive's DriveError -> 409 (app/api/drive_problems.py);
+cdpr_core InputError -> 422 with the fields; PlanningError
 -> 422 with every violation; request validation -> 422 with the field paths;
 anything unexpected -> 500 with no stack trace (and a log line for the operator).
 
@@ -20,6 +21,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
+from app.api.drive_problems import drive_status_of
 from app.api.schemas import (
     IDEMPOTENCY_KEY_PATTERN,
     IDEMPOTENCY_KEY_RULE,
@@ -28,6 +30,7 @@ from app.api.schemas import (
     Problem,
 )
 from app.api.security_headers import headers_for
+from app.drive.errors import DriveError
 from app.errors import AppError
 from app.json_safe import json_safe
 from app.missions.store import MissionNameError
@@ -144,6 +147,11 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(AppError)
     async def _app_error(_: Request, exc: AppError) -> JSONResponse:
         return problem(exc.status, exc.title, exc.detail, exc.headers, **exc.extra)
+
+    @app.exception_handler(DriveError)  # the drive's refusals: app/api/drive_problems.py
+    async def _drive(_: Request, exc: DriveError) -> JSONResponse:
+        status, title = drive_status_of(exc)
+        return problem(status, title, exc.detail, **exc.fields)
 
     @app.exception_handler(PlanningError)
     async def _planning(_: Request, exc: PlanningError) -> JSONResponse:

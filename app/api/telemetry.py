@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import time
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.api.deps import COOKIE, authenticate, client_address, throttle
+from app.api.drive_models import TelemetryFrame
 from app.api.origin import require_own_origin
 from app.api.throttle import TooManyFailuresError
 from app.auth import UnauthorizedError
@@ -36,10 +36,11 @@ class _Frames:
     def text(self, services: Services) -> str:
         now = time.monotonic()
         if now - self._taken_at_s >= FRAME_PERIOD_S / 2:
-            body = json.dumps(services.dispatcher.snapshot())
-            self._body = body[:-1]  # the snapshot is a JSON object: without its closing brace
+            # The typed snapshot becomes JSON here, at the socket (app/api/drive_models.py).
+            body = TelemetryFrame.of(services.dispatcher.snapshot()).model_dump_json()
+            self._body = body[:-1]  # the frame is a JSON object: without its closing brace
             self._taken_at_s = now
-        return f'{self._body}, "sent_at_s": {time.time()!r}}}'
+        return f'{self._body},"sent_at_s":{time.time()!r}}}'
 
 
 def _frames(websocket: WebSocket) -> _Frames:

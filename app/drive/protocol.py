@@ -18,7 +18,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from app.drive.faults import Fault
+from app.drive.backend import DriveBackend
+from app.drive.faults import Fault, FaultKind
 from app.drive.motion import Motion
 from app.drive.state_machine import DriveState
 
@@ -145,16 +146,45 @@ class DriveTrace:
 
 
 @runtime_checkable
+class FaultInjector(Protocol):
+    """Causes that strike a simulated drive (app/drive/faults.py), kept apart from ``Drive``:
+    the simulator implements it, and so does the CANopen drive twin (it injects into the
+    simulator behind the bus); a real drive has nothing to inject into, and its
+    ``Drive.fault_injector`` is None.
+
+    Injection never sets a fault: the drive has to detect the consequence, as a real one
+    would.
+    """
+
+    def inject_fault(self, kind: FaultKind, after_s: float = 0.0) -> None:
+        """Make ``kind`` strike ``after_s`` seconds of drive time from now (0: next cycle)."""
+
+    def clear_fault(self, kind: FaultKind | None = None) -> None:
+        """Remove an injected cause (all of them when ``kind`` is None)."""
+
+
+@runtime_checkable
 class Drive(Protocol):
     """A two-axis winch drive in cyclic synchronous position mode (CiA 402 shaped).
 
-    Commands raise app.errors.ConflictError, in words, when the state forbids them.
+    Commands raise app.drive.errors.DriveStateError, in words, when the state forbids them
+    (DriveBusError when a drive on a bus refuses or does not answer).
     """
 
     @property
     def state(self) -> DriveState: ...
 
     def telemetry(self) -> DriveTelemetry: ...
+
+    def backend(self) -> DriveBackend:
+        """Which drive this is (simulated, or CANopen with its bus and nodes)."""
+
+    @property
+    def fault_injector(self) -> FaultInjector | None:
+        """What injects faults into this drive, or None when nothing can (a real drive)."""
+
+    def close(self) -> None:
+        """Leave the bus and stop the drive's threads (the console is stopping)."""
 
     def enable(self) -> None:
         """Walk the state machine to operation_enabled (from switch_on_disabled,

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from app.drive.backend import SIMULATED, DriveBackend
+from app.drive.errors import DriveStateError
 from app.drive.faults import (
     REACTIONS,
     Disturbance,
@@ -27,12 +29,11 @@ from app.drive.faults import (
     parse_kind,
 )
 from app.drive.motion import Motion
-from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace
+from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace, FaultInjector
 from app.drive.reference import UNBOUNDED, ReferenceGenerator
 from app.drive.state_machine import ENABLE_PATH, POWERED, Command, DriveState, next_state
 from app.drive.sway import PlatformSway, SwayChunk
 from app.drive.winch import ChunkResponse, ServoTuning, WinchPair
-from app.errors import ConflictError
 from cdpr_core import (
     CdprError,
     KinematicsError,
@@ -183,6 +184,16 @@ class SimulatedDrive:
                 self._telemetry = self._build_telemetry()
             return self._telemetry
 
+    def backend(self) -> DriveBackend:
+        return SIMULATED
+
+    @property
+    def fault_injector(self) -> FaultInjector:
+        return self  # the simulator injects into itself
+
+    def close(self) -> None:
+        """Nothing to leave: the simulator holds no bus and no thread."""
+
     # --- protocol: commands --------------------------------------------------------------
 
     def command(self, command: Command | str) -> DriveState:
@@ -199,7 +210,7 @@ class SimulatedDrive:
     def enable(self) -> None:
         with self._lock:
             if self._state in (S.FAULT, S.FAULT_REACTION_ACTIVE):
-                raise ConflictError(self._fault_words("enable it"), drive_state=str(self._state))
+                raise DriveStateError(self._fault_words("enable it"), drive_state=str(self._state))
             for cmd in ENABLE_PATH[self._state]:
                 self.command(cmd)
 
@@ -212,12 +223,12 @@ class SimulatedDrive:
     def home(self) -> None:
         with self._lock:
             if self._state is not S.OPERATION_ENABLED:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: enable it before homing",
                     drive_state=str(self._state),
                 )
             if self._ref.mode is not Motion.HOLD or self._ref.buffered or not self._is_still():
-                raise ConflictError("the platform is moving: home it when it is at rest")
+                raise DriveStateError("the platform is moving: home it when it is at rest")
             home = self.robot.home_mm
             self._place_at(home, cable_lengths_mm(self.robot, home)[0])
             self._homed = True
@@ -229,7 +240,7 @@ class SimulatedDrive:
     def fault_reset(self) -> None:
         with self._lock:
             if self._state is not S.FAULT:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}, not in fault: there is nothing to reset",
                     drive_state=str(self._state),
                 )
@@ -254,7 +265,7 @@ class SimulatedDrive:
     def halt(self) -> None:
         with self._lock:
             if self._state is not S.OPERATION_ENABLED:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: only a drive in operation_enabled can halt",
                     drive_state=str(self._state),
                 )
@@ -277,7 +288,7 @@ class SimulatedDrive:
                 if not (math.isfinite(value) and value > 0):
                     raise ValueError(f"{name} must be a positive finite number, got {value}")
             if self._ref.mode is not Motion.HOLD or self._ref.buffered:
-                raise ConflictError("the drive is moving: configure it when it is at rest")
+                raise DriveStateError("the drive is moving: configure it when it is at rest")
             self._qs_decel = float(quick_stop_decel_mm_s2)
             if control_rate_hz != self._rate_hz:
                 self._epoch = (self._cycle, self._t_s)
@@ -296,14 +307,14 @@ class SimulatedDrive:
             if not np.isfinite(rows).all() or (rows <= 0).any():
                 raise ValueError("setpoints_mm must be positive finite cable lengths")
             if self._state is not S.OPERATION_ENABLED:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: setpoints are accepted only in operation_enabled",
                     drive_state=str(self._state),
                 )
             if not self._homed:
-                raise ConflictError("the drive is not homed: home it before moving")
+                raise DriveStateError("the drive is not homed: home it before moving")
             if self._ref.mode is Motion.RAMP:
-                raise ConflictError("the drive is stopping: send setpoints once it is at rest")
+                raise DriveStateError("the drive is stopping: send setpoints once it is at rest")
             if self._disturbance.feeder_stalled:
                 return  # the frames are lost on the way; the feeder cannot tell
             self._ref.stream(rows)
@@ -313,7 +324,7 @@ class SimulatedDrive:
         with self._lock:
             self._ref.end_stream()
 
-    # --- fault injection -----------------------------------------------------------------
+    # --- fault injection (the FaultInjector protocol) -----------------------------------
 
     def inject_fault(self, kind: FaultKind | str, after_s: float = 0.0) -> None:
         """Make a cause strike ``after_s`` seconds of drive time from now (0: the next cycle).
@@ -326,7 +337,7 @@ class SimulatedDrive:
             if not (math.isfinite(after_s) and after_s >= 0):
                 raise ValueError(f"after_s must be a finite number >= 0, got {after_s}")
             if self._state in (S.FAULT, S.FAULT_REACTION_ACTIVE):
-                raise ConflictError(self._fault_words("inject another"))
+                raise DriveStateError(self._fault_words("inject another"))
             self._schedule[fault_kind] = self._cycle + round(after_s * self._rate_hz)
             self._emit(
                 "injection",

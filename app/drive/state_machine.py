@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from app.errors import ConflictError
+from app.drive.errors import DriveStateError
 
 
 class DriveState(StrEnum):
@@ -78,7 +78,7 @@ ENABLE_PATH: dict[DriveState, tuple[Command, ...]] = {
 
 
 def next_state(state: DriveState, command: Command) -> tuple[DriveState, int]:
-    """The state after ``command`` and the transition number; ConflictError when not allowed."""
+    """The state after ``command`` and the transition number; DriveStateError when not allowed."""
     try:
         return TRANSITIONS[(state, command)]
     except KeyError:
@@ -86,7 +86,7 @@ def next_state(state: DriveState, command: Command) -> tuple[DriveState, int]:
         hint = f"allowed in {state}: {', '.join(allowed)}" if allowed else "no command is allowed"
         if state is S.FAULT_REACTION_ACTIVE:
             hint = "wait for the fault reaction to finish, then reset the fault"
-        raise ConflictError(
+        raise DriveStateError(
             f"the drive cannot {command} while {state} ({hint})",
             drive_state=str(state),
             command=str(command),

@@ -44,6 +44,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
+from app.drive.errors import DriveError
 from app.drive.motion import Motion
 from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
@@ -55,6 +56,7 @@ from app.runs.continuation import annotate_report
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
+from app.runs.snapshot import Cadence, Snapshot
 from app.runs.store import RunStore
 from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig, Station
@@ -172,11 +174,9 @@ class Dispatcher:
         # Cadence while a run is active, since start (read-only, in the snapshot): ticks run,
         # cycles the drive ran with its setpoint buffer dry (the stream open but empty), and
         # the worst lateness of a tick behind its wall-clock slot (realtime only).
-        self._cadence: dict[str, Any] = {
-            "run_ticks": 0,
-            "buffer_underrun_cycles": 0,
-            "max_tick_lag_s": 0.0,
-        }
+        self._run_ticks = 0
+        self._underrun_cycles = 0
+        self._max_tick_lag_s = 0.0
 
     # --- lifecycle -------------------------------------------------------------------
 
@@ -484,35 +484,35 @@ class Dispatcher:
             None if self.cameras is None else self.cameras.by_waypoint(run_id),
         )
 
-    def snapshot(self) -> dict[str, Any]:
-        """The live state for a telemetry stream: drive, platform, cables, run."""
+    def snapshot(self) -> Snapshot:
+        """The live state for the telemetry socket and the scene (app/runs/snapshot.py)."""
         telemetry = self.drive.telemetry()
         with self._lock:  # one wait for the realtime loop's tick, not one per figure
             run = self.current_run()
             cadence = self.cadence()
-        return {
-            "at": utc_now(),
-            "drive": telemetry.to_dict(),
-            "run_id": None if run is None else run.run_id,
-            "run_state": None if run is None else str(run.state),
-            "progress": None if run is None else run.progress,
-            "run": None if run is None else run.to_dict(),
-            "cadence": cadence,
-            "estop_latched_at": self._estop_latched_at,
-            "status": drive_status(telemetry, self._estop_latched_at).to_dict(),
-        }
+            latched = self._estop_latched_at
+        return Snapshot(
+            at=utc_now(),
+            drive=telemetry,
+            run=run,
+            cadence=cadence,
+            estop_latched_at=latched,
+            status=drive_status(telemetry, latched),
+        )
 
-    def cadence(self) -> dict[str, Any]:
+    def cadence(self) -> Cadence:
         """How the loop kept pace during runs (see ``__init__``), with its tick and lookahead:
         a tick later than ``lookahead_s`` would starve a drive that runs on wall time."""
         with self._lock:
-            return {
-                **self._cadence,
-                "wall_clock_underrun_ticks": self._starvation.underrun_ticks,
-                "wall_clock_starved_s": self._starvation.starved_s,
-                "tick_s": self.tick_s,
-                "lookahead_s": self.lookahead_s,
-            }
+            return Cadence(
+                run_ticks=self._run_ticks,
+                buffer_underrun_cycles=self._underrun_cycles,
+                max_tick_lag_s=self._max_tick_lag_s,
+                wall_clock_underrun_ticks=self._starvation.underrun_ticks,
+                wall_clock_starved_s=self._starvation.starved_s,
+                tick_s=self.tick_s,
+                lookahead_s=self.lookahead_s,
+            )
 
     def wait(self, run_id: str, timeout_s: float = 30.0) -> RunInfo:
         """Block until ``run_id`` has ended and released the drive (for tests and tools)."""
@@ -617,8 +617,8 @@ class Dispatcher:
             with self._lock:
                 run = self._active
                 if run is not None:
-                    self._cadence["run_ticks"] += 1
-                    self._cadence["max_tick_lag_s"] = max(self._cadence["max_tick_lag_s"], lag_s)
+                    self._run_ticks += 1
+                    self._max_tick_lag_s = max(self._max_tick_lag_s, lag_s)
                     if run.state is R.QUEUED:
                         self._begin(run)
                     now_s = self._wall_clock()
@@ -655,7 +655,7 @@ class Dispatcher:
         try:
             self._check_drive(telemetry)
             self.drive.configure(run.plan.control_rate_hz, run.decel_mm_s2)
-        except (ConflictError, ValueError) as exc:
+        except (ConflictError, DriveError, ValueError) as exc:
             self._end(run, R.FAULTED, f"the run could not start: {exc}", "release")
             return
         run.base = self.drive.telemetry().setpoints_received
@@ -708,7 +708,7 @@ class Dispatcher:
             if run.program.exhausted and not run.stream_ended:
                 self.drive.end_stream()
                 run.stream_ended = True
-        except ConflictError:
+        except DriveError:
             pass  # the drive changed state under us; _absorb sees it and ends the run
 
     def _open_stream_s(self, run: _Run) -> float | None:
@@ -733,7 +733,7 @@ class Dispatcher:
                 self._disable_at_rest = False
             return
         dry = int(np.count_nonzero(trace.motion == Motion.EXTRAPOLATE))  # the buffer ran dry
-        self._cadence["buffer_underrun_cycles"] += dry
+        self._underrun_cycles += dry
         for event in trace.events:
             kind = "fault" if "fault" in event.data else "drive"
             self._record(

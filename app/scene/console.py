@@ -20,7 +20,7 @@ import json
 import logging
 import threading
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -29,8 +29,11 @@ from typing import Any, Concatenate, ParamSpec, Protocol, TypeVar
 import numpy as np
 import viser
 
+from app.drive.errors import DriveError
+from app.drive.protocol import DriveTelemetry
 from app.errors import AppError, ConflictError, NotFoundError
 from app.runs.continuation import continue_run
+from app.runs.snapshot import Snapshot
 from app.scene import gate
 from app.scene.addressing import addresses, default_label, frame_of, in_frame_form, where_words
 from app.scene.camera_feed import CameraFeed
@@ -103,7 +106,7 @@ def _action(
                 method(self, client, *args, **kwargs)
             except (DraftError, ClickError) as exc:
                 self.tell(client, title, str(exc), "yellow")
-            except AppError as exc:
+            except (AppError, DriveError) as exc:
                 self.tell(client, title, exc.detail, "red")
             except CdprError as exc:
                 self.tell(client, title, str(exc), "red")
@@ -921,7 +924,7 @@ class Scene:
 
     # -- the live feed: its effects are app.scene.watch's ------------------------------------
 
-    def _read_live(self) -> Mapping[str, Any] | None:
+    def _read_live(self) -> Snapshot | DriveTelemetry | None:
         return None if self._watch is None else self._watch.read()
 
     def _show_live(self, live: LiveState) -> None:

@@ -1,8 +1,9 @@
 """The live feed: the drive and run state polled from the dispatcher at 25 Hz.
 
-``LiveState.from_snapshot`` reads the dispatcher's ``snapshot()`` dict (the drive's
-telemetry and the current run) into one small value; ``LiveFeed`` polls it on a thread
-and hands each state to a callback, which moves the platform and cables in the scene.
+``LiveState.from_snapshot`` reads the dispatcher's typed ``Snapshot`` (the drive's
+telemetry and the current run, app/runs/snapshot.py) into one small value; ``LiveFeed``
+polls it on a thread and hands each state to a callback, which moves the platform and
+cables in the scene.
 """
 
 from __future__ import annotations
@@ -10,9 +11,11 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from app.drive.protocol import DriveTelemetry
+from app.runs.snapshot import Snapshot
 
 log = logging.getLogger("cdpr.scene")
 
@@ -20,34 +23,14 @@ POLL_RATE_HZ = 25.0
 TERMINAL_RUN_STATES = frozenset({"completed", "aborted", "faulted", "interrupted"})
 
 
-def _get(data: Mapping[str, Any], *paths: str) -> Any:
-    """The first value found at any of the dotted ``paths`` (``drive.state``), else None."""
-    for path in paths:
-        node: Any = data
-        for key in path.split("."):
-            if not isinstance(node, Mapping) or key not in node:
-                node = None
-                break
-            node = node[key]
-        if node is not None:
-            return node
-    return None
-
-
-def _finite(value: Any) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+def _finite_pair(pair: tuple[float, float] | None) -> tuple[float, float] | None:
+    if pair is None or not all(math.isfinite(v) for v in pair):
         return None
-    number = float(value)
-    return number if math.isfinite(number) else None
+    return (float(pair[0]), float(pair[1]))
 
 
-def _quad(value: Any, names: tuple[str, ...]) -> tuple[float, ...] | None:
-    if isinstance(value, Mapping):
-        value = [value.get(n) for n in names]
-    if not isinstance(value, list | tuple) or len(value) != len(names):
-        return None
-    numbers = tuple(_finite(v) for v in value)
-    return None if any(v is None for v in numbers) else numbers  # type: ignore[return-value]
+def _finite_all(values: tuple[float, ...]) -> tuple[float, ...] | None:
+    return values if all(math.isfinite(v) for v in values) else None
 
 
 @dataclass(frozen=True)
@@ -72,42 +55,34 @@ class LiveState:
     phase: str | None = None  # "approach" while the leg to the plan's start runs
 
     @classmethod
-    def from_snapshot(cls, snap: Mapping[str, Any]) -> LiveState:
-        x = _finite(_get(snap, "x_mm", "drive.x_mm", "position_mm.x", "telemetry.x_mm"))
-        y = _finite(_get(snap, "y_mm", "drive.y_mm", "position_mm.y", "telemetry.y_mm"))
-        if x is None or y is None:  # the sensors meet no pose: fall back on the encoders
-            pair = _quad(
-                _get(snap, "position_mm", "drive.drive_position_mm", "drive.position_mm"),
-                ("x", "y"),
-            )
-            x, y = pair if pair is not None else (None, None)
-        fault = _get(snap, "fault", "drive.fault", "telemetry.fault")
-        if isinstance(fault, Mapping):
-            fault = fault.get("message") or fault.get("code")
-        progress = _finite(_get(snap, "run.progress", "progress", "run_progress"))
-        return cls(
-            drive_state=str(
-                _get(snap, "drive_state", "drive.state", "telemetry.state", "state") or "unknown"
-            ),
-            homed=bool(_get(snap, "homed", "drive.homed", "telemetry.homed")),
-            position_mm=None if x is None or y is None else (x, y),
-            cable_length_mm=_quad(
-                _get(snap, "cable_length_mm", "drive.cable_length_mm", "telemetry.cable_length_mm"),
-                ("L1", "L2", "L3", "L4"),
-            ),
-            tension_n=_quad(
-                _get(snap, "tension_n", "drive.tension_n", "telemetry.tension_n"), ("T2", "T3")
-            ),
-            fault=None if fault is None else str(fault),
-            run_id=_str_or_none(_get(snap, "run.run_id", "run_id")),
-            run_state=_str_or_none(_get(snap, "run.state", "run_state")),
-            progress=None if progress is None else min(max(progress, 0.0), 1.0),
-            mission_name=_str_or_none(_get(snap, "run.mission_name", "mission_name")),
-            plan_id=_str_or_none(_get(snap, "run.plan_id", "plan_id")),
-            t_s=_finite(_get(snap, "t_s", "drive.t_s", "telemetry.t_s")),
-            run_created_at=_str_or_none(_get(snap, "run.created_at")),
-            run_stopping=bool(_get(snap, "run.stopping")),
-            estop_latched_at=_str_or_none(_get(snap, "estop_latched_at")),
+    def from_snapshot(cls, snap: Snapshot | DriveTelemetry) -> LiveState:
+        """The dispatcher's snapshot, or (with no dispatcher) the drive's telemetry alone."""
+        drive = snap.drive if isinstance(snap, Snapshot) else snap
+        # The sensors' pose; where they meet none, the winch encoders'.
+        position = _finite_pair(drive.position_mm) or _finite_pair(drive.drive_position_mm)
+        fault = drive.fault
+        live = cls(
+            drive_state=str(drive.state),
+            homed=drive.homed,
+            position_mm=position,
+            cable_length_mm=_finite_all(drive.cable_length_mm),
+            tension_n=_finite_all(drive.tension_n),
+            fault=None if fault is None else fault.message or str(fault.code),
+            t_s=drive.t_s if math.isfinite(drive.t_s) else None,
+        )
+        if not isinstance(snap, Snapshot):
+            return live
+        run = snap.run
+        return replace(
+            live,
+            estop_latched_at=snap.estop_latched_at,
+            run_id=None if run is None else run.run_id,
+            run_state=None if run is None else str(run.state),
+            progress=None if run is None else min(max(run.progress, 0.0), 1.0),
+            mission_name=None if run is None else run.mission_name,
+            plan_id=None if run is None else run.plan_id,
+            run_created_at=None if run is None else run.created_at,
+            run_stopping=False if run is None else run.stopping,
         )
 
     @property
@@ -115,16 +90,12 @@ class LiveState:
         return self.run_id is not None and self.run_state not in TERMINAL_RUN_STATES
 
 
-def _str_or_none(value: Any) -> str | None:
-    return None if value is None else str(value)
-
-
 class LiveFeed:
     """Polls ``read()`` at POLL_RATE_HZ on a thread; calls ``on_state`` with each LiveState."""
 
     def __init__(
         self,
-        read: Callable[[], Mapping[str, Any] | None],
+        read: Callable[[], Snapshot | DriveTelemetry | None],
         on_state: Callable[[LiveState], None],
         rate_hz: float = POLL_RATE_HZ,
     ) -> None:

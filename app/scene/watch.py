@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from app.drive.protocol import DriveTelemetry
 from app.errors import AppError
+from app.runs.snapshot import Snapshot
 from app.scene.live import LiveState
 from app.scene.panel import ControlPanel
 from app.scene.summary import events_md, live_md, run_label, status_html
@@ -65,14 +67,17 @@ class RunWatch:
         self._lists_at = time.monotonic()
         self._approach: dict[str, bool] = {}  # run id -> whether it starts with an approach
 
-    def read(self) -> Mapping[str, Any] | None:
+    def read(self) -> Snapshot | DriveTelemetry | None:
         """The dispatcher's snapshot (or, without one, the drive's telemetry)."""
         dispatcher = self.services.dispatcher
         if dispatcher is not None:
-            snapshot: Mapping[str, Any] = dispatcher.snapshot()
+            snapshot: Snapshot = dispatcher.snapshot()
             return snapshot
         drive = self.services.drive
-        return None if drive is None else {"drive": drive.telemetry().to_dict()}
+        if drive is None:
+            return None
+        telemetry: DriveTelemetry = drive.telemetry()
+        return telemetry
 
     @property
     def trail_points(self) -> int:

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.drive import DriveState, DriveTrace, SimulatedDrive
+from app.drive.errors import DriveError
 from app.errors import ConflictError
 from app.runs import Dispatcher, RunState, RunStore
 from app.runs.program import plan_leg
@@ -288,7 +289,7 @@ def _recover(kind: str, drive: TracingDrive, dispatcher: Dispatcher, plan: Plan)
     def refused(step: str, action: Any) -> None:
         try:
             action()
-        except ConflictError as exc:
+        except (ConflictError, DriveError) as exc:
             out.refusals.append(f"{step}: {exc.detail}")
         else:
             out.refusals.append(f"{step}: accepted (expected a refusal)")

@@ -36,6 +36,7 @@ from canopen.pdo.base import PdoMap
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from numpy.typing import NDArray
 
+from app.drive.backend import CanNode, DriveBackend
 from app.drive.canopen import cia402
 from app.drive.canopen.bus_load import check_cycle_period
 from app.drive.canopen.errors import CanopenConfigError
@@ -52,11 +53,11 @@ from app.drive.canopen.object_dictionary import (
 )
 from app.drive.canopen.sdo_abort_codes import abort_words
 from app.drive.canopen.twin import DriveTwin
+from app.drive.errors import DriveBusError, DriveStateError
 from app.drive.faults import EMCY_CODES, Fault, FaultCode
 from app.drive.motion import STILL, Motion
-from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace
+from app.drive.protocol import DriveEvent, DriveTelemetry, DriveTrace, FaultInjector
 from app.drive.state_machine import ENABLE_PATH, POWERED, Command, DriveState
-from app.errors import ConflictError
 from cdpr_core import CdprError, KinematicsError, RobotConfig, forward_kinematics
 
 log = logging.getLogger(__name__)
@@ -198,6 +199,7 @@ class CanopenDrive:
         self._prev_set: _Set | None = None
         self._telemetry: DriveTelemetry | None = None
         self.started = False
+        self._closed = False
         self._sync_thread: threading.Thread | None = None
         self._sync_stop = threading.Event()
 
@@ -231,6 +233,11 @@ class CanopenDrive:
             raise
 
     def close(self) -> None:
+        """Stop SYNC, leave the bus (and stop the twin this drive owns); a second call does
+        nothing."""
+        if self._closed:
+            return
+        self._closed = True
         self._sync_stop.set()
         if self._sync_thread is not None:
             self._sync_thread.join(1.0)
@@ -362,7 +369,7 @@ class CanopenDrive:
         with self._lock:
             self._refuse_if_lost("enable it")
             if self._state in (S.FAULT, S.FAULT_REACTION_ACTIVE):
-                raise ConflictError(self._fault_words("enable it"), drive_state=str(self._state))
+                raise DriveStateError(self._fault_words("enable it"), drive_state=str(self._state))
             for command in ENABLE_PATH[self._state]:
                 self._command(command)
             self._stop_reason = None
@@ -381,13 +388,13 @@ class CanopenDrive:
         with self._lock:
             self._refuse_if_lost("home it")
             if self._state is not S.OPERATION_ENABLED:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: enable it before homing",
                     drive_state=str(self._state),
                 )
             telemetry = self.telemetry()
             if self._streaming or telemetry.motion is not Motion.HOLD or not telemetry.at_rest:
-                raise ConflictError("the platform is moving: home it when it is at rest")
+                raise DriveStateError("the platform is moving: home it when it is at rest")
             for axis in (0, 1):
                 self._write(axis, 0x6060, 0, cia402.MODE_HOMING, "modes of operation (homing)")
             try:
@@ -412,14 +419,14 @@ class CanopenDrive:
         with self._lock:
             if self._lost is not None:
                 if not self._heartbeats_fresh():
-                    raise ConflictError(
+                    raise DriveStateError(
                         f"{self._lost.message}; no fault reset until its heartbeat returns"
                     )
                 self._lost = None
                 self._fault = None
                 self._start_sync()  # the heartbeat is back: SYNC again
             if self._state is not S.FAULT and self._fault is None:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}, not in fault: there is nothing to reset",
                     drive_state=str(self._state),
                 )
@@ -455,7 +462,7 @@ class CanopenDrive:
     def halt(self) -> None:
         with self._lock:
             if self._state is not S.OPERATION_ENABLED or self._lost is not None:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: only a drive in operation_enabled can halt",
                     drive_state=str(self._state),
                 )
@@ -501,14 +508,14 @@ class CanopenDrive:
                 raise ValueError("setpoints_mm must be positive finite cable lengths")
             self._refuse_if_lost("stream to it")
             if self._state is not S.OPERATION_ENABLED:
-                raise ConflictError(
+                raise DriveStateError(
                     f"the drive is {self._state}: setpoints are accepted only in operation_enabled",
                     drive_state=str(self._state),
                 )
             if not self._homed:
-                raise ConflictError("the drive is not homed: home it before moving")
+                raise DriveStateError("the drive is not homed: home it before moving")
             if self._last is not None and self._last.motion is Motion.RAMP:
-                raise ConflictError("the drive is stopping: send setpoints once it is at rest")
+                raise DriveStateError("the drive is stopping: send setpoints once it is at rest")
             if not self._streaming:
                 self._streaming = True
                 self._send_controlword(self._cw_base | cia402.CW_IP_ENABLE)
@@ -534,17 +541,31 @@ class CanopenDrive:
             events, self._events = self._events, []
             return events
 
-    # --- fault injection (the twin's) --------------------------------------------------
+    # --- what it is, and what injects its faults -------------------------------------
 
-    def inject_fault(self, kind: str, after_s: float = 0.0) -> None:
-        self._twin_or_refuse("inject a fault").sim.inject_fault(kind, after_s)
+    def backend(self) -> DriveBackend:
+        nmt = self.nmt_states() if self.nodes else {}
+        nodes = tuple(
+            CanNode(nid, cable, nmt.get(nid, "unknown"))
+            for nid, cable in zip(self.node_ids, _CABLE, strict=True)
+        )
+        where = f"{self.interface}:{self.channel}"
+        twin = ", with the drive twin (the simulator as CiA 402 slaves)" if self.twin else ""
+        names = ", ".join(f"node {n.node_id} ({n.axis}) {n.nmt_state}" for n in nodes)
+        return DriveBackend(
+            kind="canopen",
+            description=f"CiA 402 over CANopen on {where}: {names}{twin}",
+            fault_injection=self.twin is not None,
+            interface=self.interface,
+            channel=self.channel,
+            cycle_period_ms=self.period_s * 1000.0,
+            nodes=nodes,
+            twin=self.twin is not None,
+        )
 
-    def clear_fault(self, kind: str | None = None) -> None:
-        self._twin_or_refuse("clear a fault").sim.clear_fault(kind)
-
-    def _twin_or_refuse(self, what: str) -> DriveTwin:
-        if self.twin is None:
-            raise ConflictError(f"cannot {what}: this CANopen drive has no in-process twin")
+    @property
+    def fault_injector(self) -> FaultInjector | None:
+        """The in-process drive twin (faults strike its simulator), None on a real bus."""
         return self.twin
 
     # --- time --------------------------------------------------------------------------
@@ -838,7 +859,7 @@ class CanopenDrive:
             target.raw = value
         except SdoAbortedError as exc:
             why = self._read_text(axis, 0x2021)
-            raise ConflictError(
+            raise DriveBusError(
                 f"node {node.id} ({_CABLE[axis]} winch) refused {what} "
                 f"(0x{index:04X}:{sub:02X} = {value}): {abort_words(exc.code)}"
                 + (f": {why}" if why else ""),
@@ -846,7 +867,7 @@ class CanopenDrive:
                 node_id=node.id,
             ) from None
         except SdoCommunicationError as exc:
-            raise ConflictError(
+            raise DriveBusError(
                 f"node {node.id} ({_CABLE[axis]} winch) does not answer an SDO write of {what}: "
                 f"{exc}"
             ) from None
@@ -855,7 +876,7 @@ class CanopenDrive:
         try:
             return int(self.nodes[axis].sdo[index].raw)
         except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise ConflictError(
+            raise DriveBusError(
                 f"node {self.nodes[axis].id} cannot be read at 0x{index:04X}: {exc}"
             ) from None
 
@@ -867,7 +888,7 @@ class CanopenDrive:
 
     def _refuse_if_lost(self, action: str) -> None:
         if self._lost is not None:
-            raise ConflictError(f"{self._lost.message}: reset the fault, then {action}")
+            raise DriveStateError(f"{self._lost.message}: reset the fault, then {action}")
 
     def _fault_words(self, action: str) -> str:
         if self._fault is None:

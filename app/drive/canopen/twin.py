@@ -44,10 +44,11 @@ from app.drive.canopen.object_dictionary import (
     variable,
 )
 from app.drive.canopen.sdo_abort_codes import DEVICE_STATE, VALUE_INVALID, VALUE_TOO_LOW
+from app.drive.errors import DriveError, DriveStateError
+from app.drive.faults import FaultKind
 from app.drive.protocol import DriveEvent, DriveTrace
 from app.drive.simulator import SimulatedDrive
 from app.drive.state_machine import TRANSITIONS, Command, DriveState
-from app.errors import ConflictError
 
 log = logging.getLogger(__name__)
 S, C = DriveState, Command
@@ -137,6 +138,16 @@ class DriveTwin:
                 node.nmt.stop_heartbeat()  # type: ignore[no-untyped-call]
                 self.network.unsubscribe(node.sdo.rx_cobid)
 
+    # --- fault injection (the FaultInjector protocol): into the simulator behind the bus --
+
+    def inject_fault(self, kind: FaultKind | str, after_s: float = 0.0) -> None:
+        """The cause strikes the simulator; the master learns of it as it would of a real
+        drive's fault, by an EMCY frame."""
+        self.sim.inject_fault(kind, after_s)
+
+    def clear_fault(self, kind: FaultKind | str | None = None) -> None:
+        self.sim.clear_fault(kind)
+
     # --- receive ------------------------------------------------------------------------
 
     def _subscribe_rpdo(self, axis: int, n: int) -> None:
@@ -164,7 +175,7 @@ class DriveTwin:
                 self.nodes[axis].data_store.setdefault(index, {})[sub] = raw
                 try:
                     self._apply(axis, index, int(value))
-                except (ConflictError, ValueError) as exc:
+                except (DriveError, ValueError) as exc:
                     # An RPDO has no answer: the refusal is kept for the master to read.
                     self._set(axis, 0x2021, 0, str(exc))
                     log.info("node %d ignored 0x%04X: %s", self.nodes[axis].id, index, exc)
@@ -194,12 +205,12 @@ class DriveTwin:
                         raise SdoAbortedError(VALUE_TOO_LOW)
                     self.sim.configure(float(value), self.sim.telemetry().quick_stop_decel_mm_s2)
                 elif index == 0x60C2 and self._ip_active:
-                    raise ConflictError("the interpolation period cannot change while streaming")
+                    raise DriveStateError("the interpolation period cannot change while streaming")
                 elif index == 0x6098 and value != cia402.HOMING_ON_CURRENT_POSITION:
                     raise SdoAbortedError(VALUE_INVALID)
                 elif index in (0x6040, 0x6060):
                     self._apply(axis, index, int(value))
-            except ConflictError as exc:
+            except DriveError as exc:
                 self._set(axis, 0x2021, 0, exc.detail)
                 raise SdoAbortedError(DEVICE_STATE) from None
             except ValueError as exc:

@@ -19,7 +19,7 @@ import pytest
 from app.drive import EMCY_CODES, DriveState, FaultCode, FaultKind
 from app.drive.build import build_drive
 from app.drive.canopen.master import CanopenDrive
-from app.errors import ConflictError
+from app.drive.errors import DriveBusError, DriveStateError
 from app.runs import Dispatcher, RunState, RunStore
 from app.settings import Settings
 from cdpr_core import Mission, Plan, ProfileSpec, RobotConfig, Waypoint, plan_mission
@@ -92,7 +92,7 @@ def test_a_short_mission_completes_with_its_captures(
     mission = [r for r in rows if r["phase"] == "mission"]
     error = [np.hypot(r["x_mm"] - r["target_x_mm"], r["y_mm"] - r["target_y_mm"]) for r in mission]
     assert max(error) < 1.0  # the same tolerance as on the simulated drive
-    assert dispatcher.cadence()["buffer_underrun_cycles"] == 0
+    assert dispatcher.cadence().buffer_underrun_cycles == 0
 
 
 def test_a_short_move_completes_on_wall_time_with_the_sync_producer(
@@ -172,7 +172,9 @@ def test_each_injected_fault_arrives_as_an_emcy_frame_and_ends_the_run_in_its_wo
 ) -> None:
     run = dispatcher.dispatch(dwell_plan)
     segment = dwell_plan.segments[1]
-    drive.inject_fault(kind, after_s=float(dwell_plan.t_s[segment.first_sample]) + 1.0)
+    injector = drive.fault_injector
+    assert injector is drive.twin  # the twin injects into the simulator behind the bus
+    injector.inject_fault(kind, after_s=float(dwell_plan.t_s[segment.first_sample]) + 1.0)
     _run_to_end(dispatcher)
     info = dispatcher.get_run(run.run_id)
     assert info.state is R.FAULTED
@@ -193,7 +195,8 @@ def test_each_injected_fault_arrives_as_an_emcy_frame_and_ends_the_run_in_its_wo
 def test_a_fault_is_reset_over_the_bus_and_the_next_run_completes(
     dispatcher: Dispatcher, drive: CanopenDrive, dwell_plan: Plan
 ) -> None:
-    drive.inject_fault("overload")
+    assert drive.twin is not None
+    drive.twin.inject_fault("overload")
     drive.sync(100)
     assert drive.state is DriveState.FAULT and drive.telemetry().fault is not None
     dispatcher.fault_reset()
@@ -231,7 +234,7 @@ def test_losing_the_twins_heartbeat_quick_stops_and_faults_the_run_in_words(
     while drive.twin.sim.state is not DriveState.QUICK_STOP_ACTIVE and time.monotonic() < end:
         time.sleep(0.01)
     assert drive.twin.sim.state is DriveState.QUICK_STOP_ACTIVE  # the quick stop got there
-    with pytest.raises(ConflictError, match="no fault reset until its heartbeat returns"):
+    with pytest.raises(DriveStateError, match="no fault reset until its heartbeat returns"):
         drive.fault_reset()
     for node in drive.twin.nodes:  # the drive is back: the link recovers with a fault reset
         node.nmt.start_heartbeat(100)
@@ -261,9 +264,10 @@ def test_a_refused_sdo_write_is_shown_with_its_abort_code_in_words(drive: Canope
     here = np.asarray(drive.telemetry().setpoint_mm)
     drive.stream_setpoints(np.linspace(here, here + [20.0, 0.0], 400))
     drive.sync(40)  # moving: the drive refuses a new configuration
-    with pytest.raises(ConflictError) as refused:
+    with pytest.raises(DriveBusError) as refused:
         drive.configure(1000.0, 500.0)
     words = refused.value.detail
+    assert refused.value.fields == {"abort_code": "0x08000022", "node_id": 2}
     assert words.startswith(
         "node 2 (L2 winch) refused quick stop deceleration (0x6085:00 = 500000)"
     )
@@ -271,5 +275,5 @@ def test_a_refused_sdo_write_is_shown_with_its_abort_code_in_words(drive: Canope
         "SDO abort 0x08000022 (data cannot be transferred or stored to the application because "
         "of the present device state): the drive is moving: configure it when it is at rest"
     ) in words
-    with pytest.raises(ConflictError, match=r"SDO abort 0x06010002 \(attempt to write a read only"):
+    with pytest.raises(DriveBusError, match=r"SDO abort 0x06010002 \(attempt to write a read only"):
         drive._write(0, 0x6041, 0, 0, "statusword")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from app.drive import DriveState, FaultCode, FaultKind, SimulatedDrive, SimulatorConfig
+from app.drive.errors import DriveStateError
 from app.drive.faults import disturbance_for
-from app.errors import ConflictError
 from cdpr_core import RobotConfig, driven_tensions_n
 
 from .conftest import events, line_plan, ready_drive, run
@@ -64,9 +64,9 @@ def test_power_loss_loses_the_homing_and_reset_brings_the_drive_back(robot) -> N
     drive.inject_fault("power_loss")
     run(drive, 10)
     assert drive.state is S.FAULT and not drive.telemetry().homed
-    with pytest.raises(ConflictError, match="reset the fault first, then enable it"):
+    with pytest.raises(DriveStateError, match="reset the fault first, then enable it"):
         drive.enable()
-    with pytest.raises(ConflictError, match="reset the fault first"):
+    with pytest.raises(DriveStateError, match="reset the fault first"):
         drive.inject_fault("overload")
     drive.fault_reset()
     assert drive.state is S.SWITCH_ON_DISABLED and drive.telemetry().injected_faults == ()

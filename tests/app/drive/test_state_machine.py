@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from app.drive import Command, Drive, DriveState, SimulatedDrive
+from app.drive.errors import DriveStateError
 from app.drive.state_machine import TRANSITIONS, next_state
-from app.errors import ConflictError
 from cdpr_core import RobotConfig
 
 S = DriveState
@@ -57,9 +57,9 @@ def test_single_commands_follow_the_table(robot: RobotConfig) -> None:
 
 def test_a_command_the_state_does_not_allow_is_refused_in_words(robot: RobotConfig) -> None:
     drive = SimulatedDrive(robot)
-    with pytest.raises(ConflictError, match="cannot enable_operation while switch_on_disabled"):
+    with pytest.raises(DriveStateError, match="cannot enable_operation while switch_on_disabled"):
         drive.command("enable_operation")
-    with pytest.raises(ConflictError, match="allowed in switch_on_disabled: shutdown"):
+    with pytest.raises(DriveStateError, match="allowed in switch_on_disabled: shutdown"):
         next_state(S.SWITCH_ON_DISABLED, Command.SWITCH_ON)
 
 
@@ -79,12 +79,12 @@ def test_quick_stop_then_enable_operation_is_transition_16(drive: SimulatedDrive
 def test_motion_needs_operation_enabled_and_homing(robot: RobotConfig) -> None:
     drive = SimulatedDrive(robot)
     setpoints = np.full((5, 2), 1118.0)
-    with pytest.raises(ConflictError, match="accepted only in operation_enabled"):
+    with pytest.raises(DriveStateError, match="accepted only in operation_enabled"):
         drive.stream_setpoints(setpoints)
-    with pytest.raises(ConflictError, match="enable it before homing"):
+    with pytest.raises(DriveStateError, match="enable it before homing"):
         drive.home()
     drive.enable()
-    with pytest.raises(ConflictError, match="not homed: home it before moving"):
+    with pytest.raises(DriveStateError, match="not homed: home it before moving"):
         drive.stream_setpoints(setpoints)
     drive.home()
     drive.stream_setpoints(setpoints)
@@ -101,7 +101,7 @@ def test_homing_sets_the_lengths_of_the_home_pose(robot: RobotConfig) -> None:
 
 
 def test_fault_reset_outside_fault_and_bad_setpoints_are_refused(drive: SimulatedDrive) -> None:
-    with pytest.raises(ConflictError, match="not in fault: there is nothing to reset"):
+    with pytest.raises(DriveStateError, match="not in fault: there is nothing to reset"):
         drive.fault_reset()
     with pytest.raises(ValueError, match=r"shape \(k, 2\)"):
         drive.stream_setpoints(np.ones(3))

@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from app.api.drive_models import TelemetryFrame
 from app.drive import SimulatedDrive
 from app.runs import Dispatcher, RunState, RunStore
 from app.runs.wall_clock import WallClockStarvation
@@ -25,17 +26,17 @@ def _idle(dispatcher: Dispatcher) -> bool:
 
 
 def test_a_run_fed_in_time_never_runs_dry(dispatcher: Dispatcher, dwell_plan: Plan) -> None:
-    assert dispatcher.cadence()["run_ticks"] == 0
+    assert dispatcher.cadence().run_ticks == 0
     run = dispatcher.dispatch(dwell_plan)
     tick_until(dispatcher, lambda: _idle(dispatcher))
     assert dispatcher.get_run(run.run_id).state is R.COMPLETED
     cadence = dispatcher.cadence()
-    assert cadence["run_ticks"] >= dwell_plan.duration_s / dispatcher.tick_s
-    assert cadence["buffer_underrun_cycles"] == 0
-    assert cadence["max_tick_lag_s"] == 0.0  # a simulated clock has no wall-clock slots
+    assert cadence.run_ticks >= dwell_plan.duration_s / dispatcher.tick_s
+    assert cadence.buffer_underrun_cycles == 0
+    assert cadence.max_tick_lag_s == 0.0  # a simulated clock has no wall-clock slots
     snap = dispatcher.snapshot()
-    assert snap["cadence"] == cadence
-    json.dumps(snap)
+    assert snap.cadence == cadence
+    json.loads(TelemetryFrame.of(snap).model_dump_json())  # JSON at the socket
 
 
 def test_a_stalled_feeder_counts_every_cycle_run_dry(
@@ -50,7 +51,7 @@ def test_a_stalled_feeder_counts_every_cycle_run_dry(
     timeout_cycles = round(drive.config.stream_timeout_s * drive.control_rate_hz)
     # The lookahead drains first, then the drive continues along the path for the stream
     # timeout and stops: each of those cycles is one run dry.
-    assert dispatcher.cadence()["buffer_underrun_cycles"] == timeout_cycles
+    assert dispatcher.cadence().buffer_underrun_cycles == timeout_cycles
 
 
 def test_a_late_realtime_tick_is_the_worst_lag(
@@ -71,17 +72,17 @@ def test_a_late_realtime_tick_is_the_worst_lag(
     dispatcher.start()
     try:
         deadline = time.monotonic() + 5.0
-        while dispatcher.cadence()["run_ticks"] < 20 and time.monotonic() < deadline:
+        while dispatcher.cadence().run_ticks < 20 and time.monotonic() < deadline:
             time.sleep(0.02)
     finally:
         dispatcher.stop()
     cadence = dispatcher.cadence()
-    assert cadence["run_ticks"] >= 20
-    assert 0.125 <= cadence["max_tick_lag_s"] < 1.0  # at least 150 ms - 20 ms late
-    assert cadence["max_tick_lag_s"] > cadence["lookahead_s"]  # a drive on wall time would starve
-    assert cadence["buffer_underrun_cycles"] == 0  # the simulator waits for the loop
+    assert cadence.run_ticks >= 20
+    assert 0.125 <= cadence.max_tick_lag_s < 1.0  # at least 150 ms - 20 ms late
+    assert cadence.max_tick_lag_s > cadence.lookahead_s  # a drive on wall time would starve
+    assert cadence.buffer_underrun_cycles == 0  # the simulator waits for the loop
     # ...but a drive on wall time would have: the slow tick came after the buffer ran out.
-    assert cadence["wall_clock_underrun_ticks"] >= 1 and cadence["wall_clock_starved_s"] > 0
+    assert cadence.wall_clock_underrun_ticks >= 1 and cadence.wall_clock_starved_s > 0
 
 
 def test_wall_clock_starvation_counts_a_feed_later_than_the_buffered_setpoints() -> None:
@@ -116,17 +117,17 @@ def test_a_late_realtime_tick_counts_what_a_wall_clock_drive_would_have_run_dry(
     for _ in range(20):
         dispatcher.tick()
         wall.now_s += dispatcher.tick_s  # on time
-    assert dispatcher.cadence()["wall_clock_underrun_ticks"] == 0
+    assert dispatcher.cadence().wall_clock_underrun_ticks == 0
     rate = drive.telemetry().control_rate_hz
     buffered_s = drive.telemetry().buffered_setpoints / rate
     fed_s = buffered_s + dispatcher.tick_s  # what the last feed left, before its sync ran
     wall.now_s += 0.3 - dispatcher.tick_s  # the next tick starts 0.3 s after the last feed
     dispatcher.tick()
     cadence = dispatcher.cadence()
-    assert cadence["wall_clock_underrun_ticks"] == 1
-    assert cadence["wall_clock_starved_s"] == pytest.approx(0.3 - fed_s)
-    assert cadence["buffer_underrun_cycles"] == 0  # the simulator waited for the loop
-    json.dumps(dispatcher.snapshot())
+    assert cadence.wall_clock_underrun_ticks == 1
+    assert cadence.wall_clock_starved_s == pytest.approx(0.3 - fed_s)
+    assert cadence.buffer_underrun_cycles == 0  # the simulator waited for the loop
+    json.loads(TelemetryFrame.of(dispatcher.snapshot()).model_dump_json())
 
 
 def test_a_simulated_clock_never_counts_wall_clock_starvation(
@@ -139,7 +140,7 @@ def test_a_simulated_clock_never_counts_wall_clock_starvation(
         dispatcher.tick()
         wall.now_s += 5.0  # simulated time owes nothing to the wall clock
     cadence = dispatcher.cadence()
-    assert cadence["wall_clock_underrun_ticks"] == 0 and cadence["wall_clock_starved_s"] == 0.0
+    assert cadence.wall_clock_underrun_ticks == 0 and cadence.wall_clock_starved_s == 0.0
 
 
 def test_the_idle_time_between_two_runs_starves_nothing(
@@ -164,4 +165,4 @@ def test_the_idle_time_between_two_runs_starves_nothing(
     for _ in range(20):
         dispatcher.tick()
         wall.now_s += dispatcher.tick_s
-    assert dispatcher.cadence()["wall_clock_underrun_ticks"] == 0
+    assert dispatcher.cadence().wall_clock_underrun_ticks == 0

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from app.api.drive_models import TelemetryFrame
 from app.drive import DriveState, FaultKind, SimulatedDrive
 from app.errors import ConflictError, NotFoundError
 from app.runs import Dispatcher, RunState, RunStore
@@ -309,9 +310,11 @@ def test_listing_reading_and_the_live_snapshot(dispatcher: Dispatcher, dwell_pla
     first = dispatcher.dispatch(dwell_plan)
     dispatcher.tick()
     snap = dispatcher.snapshot()
-    assert snap["run_id"] == first.run_id and snap["run_state"] == "running"
-    assert snap["drive"]["state"] == "operation_enabled" and 0 < snap["progress"] < 1
-    json.dumps(snap)  # plain JSON for the WebSocket
+    assert snap.run_id == first.run_id and snap.run_state is R.RUNNING
+    assert snap.drive.state is DriveState.OPERATION_ENABLED and snap.progress is not None
+    assert 0 < snap.progress < 1 and snap.run is not None and snap.run.progress == snap.progress
+    frame = json.loads(TelemetryFrame.of(snap).model_dump_json())  # JSON only at the socket
+    assert frame["run_id"] == first.run_id and frame["drive"]["state"] == "operation_enabled"
     tick_until(dispatcher, lambda: _idle(dispatcher))
     second = dispatcher.dispatch(dwell_plan)
     assert [r.run_id for r in dispatcher.list_runs(10, 0)] == [second.run_id, first.run_id]

@@ -12,8 +12,12 @@ from typing import Any
 
 import pytest
 
+from app.drive import DriveState, DriveTelemetry, Fault, FaultCode, Motion
+from app.drive.status_words import drive_status
 from app.errors import ConflictError, NotFoundError
 from app.main import build_services
+from app.runs.models import RunInfo, RunState
+from app.runs.snapshot import Cadence, Snapshot
 from app.services import Services
 from app.settings import Settings
 
@@ -83,14 +87,68 @@ class FakeDrive:
     def quick_stop(self, reason: str = "") -> None:
         self.calls.append("quick_stop")
 
-    def telemetry(self) -> Any:
-        class T:
-            state = "operation_enabled"
+    def telemetry(self) -> DriveTelemetry:
+        return telemetry_of({"state": "operation_enabled", "x_mm": 1000.0, "y_mm": 1000.0})
 
-            def to_dict(self) -> dict[str, Any]:
-                return {"state": "operation_enabled", "x_mm": 1000.0, "y_mm": 1000.0}
 
-        return T()
+def telemetry_of(drive: dict[str, Any]) -> DriveTelemetry:
+    """A drive's telemetry with the fields a test names (``state``, ``homed``, ``x_mm``,
+    ``y_mm``, ``fault`` in words, ...) and quiet values for the rest."""
+    x, y = drive.get("x_mm"), drive.get("y_mm")
+    position = None if x is None or y is None else (float(x), float(y))
+    words = drive.get("fault")
+    return DriveTelemetry(
+        t_s=float(drive.get("t_s", 0.0)),
+        state=DriveState(drive.get("state", "switch_on_disabled")),
+        homed=bool(drive.get("homed", False)),
+        at_rest=bool(drive.get("at_rest", True)),
+        motion=Motion(drive.get("motion", "hold")),
+        control_rate_hz=1000.0,
+        quick_stop_decel_mm_s2=600.0,
+        setpoint_mm=(1077.0, 1077.0),
+        cable_length_mm=tuple(drive.get("cable_length_mm", (1280.6, 1077.0, 1077.0, 1280.6))),
+        cable_speed_mm_s=(0.0, 0.0),
+        following_error_mm=(0.0, 0.0),
+        tension_n=tuple(drive.get("tension_n", (30.0, 30.0))),
+        position_mm=position,
+        drive_position_mm=tuple(drive.get("drive_position_mm", position or (1000.0, 1000.0))),
+        reference_position_mm=position,
+        buffered_setpoints=0,
+        setpoints_received=0,
+        fault=None if words is None else Fault(FaultCode.FOLLOWING_ERROR, str(words), 0.0),
+        stop_reason=None,
+    )
+
+
+def snapshot_of(value: dict[str, Any]) -> Snapshot:
+    """The dispatcher's typed snapshot from a test's few fields: ``drive`` (see
+    ``telemetry_of``), ``run`` (``run_id``, ``state``, ``progress``, ``mission_name``, ...)
+    and ``estop_latched_at``."""
+    telemetry = telemetry_of(value.get("drive") or {})
+    run = value.get("run")
+    info = None
+    if run is not None:
+        info = RunInfo(
+            run_id=run["run_id"],
+            plan_id=run.get("plan_id", "p1"),
+            mission_name=run.get("mission_name", "m"),
+            state=RunState(run.get("state", "running")),
+            progress=float(run.get("progress", 0.0)),
+            created_at=run.get("created_at", "2026-12-18T10:00:00.000+00:00"),
+            started_at=None,
+            ended_at=None,
+            reason=None,
+            stopping=bool(run.get("stopping", False)),
+        )
+    latched = value.get("estop_latched_at")
+    return Snapshot(
+        at="2026-12-18T10:00:00.000+00:00",
+        drive=telemetry,
+        run=info,
+        cadence=Cadence(0, 0, 0.0, 0, 0.0, 0.02, 0.1),
+        estop_latched_at=latched,
+        status=drive_status(telemetry, latched),
+    )
 
 
 class FakeDispatcher:
@@ -160,8 +218,8 @@ class FakeDispatcher:
             for i in range(20)
         ]
 
-    def snapshot(self) -> dict[str, Any]:
-        return self.snapshot_value
+    def snapshot(self) -> Snapshot:
+        return snapshot_of(self.snapshot_value)
 
 
 @pytest.fixture

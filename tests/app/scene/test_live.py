@@ -2,43 +2,39 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-import pytest
-
+from app.runs.snapshot import Snapshot
 from app.scene.live import LiveFeed, LiveState
 from app.scene.summary import events_md, live_md, status_html
+from tests.app.scene.conftest import snapshot_of, telemetry_of
 
 SNAPSHOT: dict[str, Any] = {
-    "at": "2026-01-01T00:00:00.000+00:00",
     "drive": {
         "t_s": 12.5,
         "state": "operation_enabled",
         "homed": True,
-        "cable_length_mm": {"L1": 1280.6, "L2": 1077.0, "L3": 1077.0, "L4": 1280.6},
-        "tension_n": {"T2": 30.1, "T3": 29.9},
+        "cable_length_mm": (1280.6, 1077.0, 1077.0, 1280.6),
+        "tension_n": (30.1, 29.9),
         "x_mm": 1000.0,
         "y_mm": 800.0,
-        "drive_position_mm": [1000.1, 800.2],
-        "fault": None,
+        "drive_position_mm": (1000.1, 800.2),
     },
-    "run_id": "abc",
-    "run_state": "running",
-    "progress": 0.25,
     "run": {"run_id": "abc", "plan_id": "p1", "mission_name": "wall7", "state": "running",
             "progress": 0.25},
 }  # fmt: skip
 
 
 def test_a_dispatcher_snapshot_becomes_a_live_state() -> None:
-    live = LiveState.from_snapshot(SNAPSHOT)
+    live = LiveState.from_snapshot(snapshot_of(SNAPSHOT))
     assert live.drive_state == "operation_enabled"
     assert live.homed
     assert live.position_mm == (1000.0, 800.0)
     assert live.cable_length_mm == (1280.6, 1077.0, 1077.0, 1280.6)
     assert live.tension_n == (30.1, 29.9)
     assert (live.run_id, live.run_state, live.progress) == ("abc", "running", 0.25)
-    assert live.mission_name == "wall7"
+    assert (live.mission_name, live.plan_id, live.t_s) == ("wall7", "p1", 12.5)
     assert live.run_active
     words = live_md(live)
     assert "25 %" in words and "(1000.0, 800.0) mm" in words
@@ -49,31 +45,41 @@ def test_a_dispatcher_snapshot_becomes_a_live_state() -> None:
 
 def test_without_the_sensors_the_encoders_place_the_platform() -> None:
     drive = {**SNAPSHOT["drive"], "x_mm": None, "y_mm": None}
-    live = LiveState.from_snapshot({**SNAPSHOT, "drive": drive})
+    live = LiveState.from_snapshot(snapshot_of({**SNAPSHOT, "drive": drive}))
     assert live.position_mm == (1000.1, 800.2)
 
 
 def test_a_fault_is_told_in_words() -> None:
-    fault = {"code": "following_error", "message": "L3 lags its setpoint by 12.0 mm"}
-    live = LiveState.from_snapshot({"drive": {"state": "fault", "fault": fault}})
+    snap = snapshot_of({"drive": {"state": "fault", "fault": "L3 lags its setpoint by 12.0 mm"}})
+    live = LiveState.from_snapshot(snap)
     assert live.fault == "L3 lags its setpoint by 12.0 mm"
     assert "<b>Fault: L3 lags its setpoint by 12.0 mm</b>" in status_html(live)
     assert "L3 lags" in live_md(live)
     assert not live.run_active
 
 
-@pytest.mark.parametrize("snapshot", [{}, {"drive": None}, {"drive": {"x_mm": "a", "y_mm": 1}}])
-def test_missing_or_odd_fields_give_an_unknown_state(snapshot: dict[str, Any]) -> None:
-    live = LiveState.from_snapshot(snapshot)
-    assert live.position_mm is None
-    assert live.drive_state == "unknown"
+def test_non_finite_figures_are_not_shown() -> None:
+    drive = {**SNAPSHOT["drive"], "tension_n": (math.nan, 30.0), "x_mm": math.inf}
+    drive["drive_position_mm"] = (math.nan, 800.0)
+    live = LiveState.from_snapshot(snapshot_of({"drive": drive}))
+    assert live.position_mm is None and live.tension_n is None
+    assert live.run_id is None and live.progress is None
+
+
+def test_the_drive_alone_gives_its_state_without_a_run() -> None:
+    live = LiveState.from_snapshot(telemetry_of(SNAPSHOT["drive"]))
+    assert (live.drive_state, live.position_mm, live.run_id) == (
+        "operation_enabled",
+        (1000.0, 800.0),
+        None,
+    )
 
 
 def test_the_feed_survives_a_failing_read() -> None:
     seen: list[LiveState] = []
-    calls = iter([RuntimeError("bus down"), SNAPSHOT])
+    calls = iter([RuntimeError("bus down"), snapshot_of(SNAPSHOT)])
 
-    def read() -> dict[str, Any]:
+    def read() -> Snapshot:
         value = next(calls)
         if isinstance(value, Exception):
             raise value

@@ -39,7 +39,8 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any, Literal, TypeVar
 
 import numpy as np
@@ -55,9 +56,11 @@ from app.runs.captures import CaptureJobs
 from app.runs.continuation import annotate_report
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
+from app.runs.recording import Recording
 from app.runs.report import build_report
 from app.runs.snapshot import Cadence, Snapshot
 from app.runs.store import RunStore
+from app.runs.stream_position import StreamPosition
 from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig, Station
 
@@ -68,30 +71,36 @@ R = RunState
 DISABLED_DURING_RUN = "drive disabled by the operator during the run"
 
 
+class Closing(StrEnum):
+    """What an ended run does with the drive once it is at rest, then it lets go of it."""
+
+    DISABLE = "disable"  # remove power (an abort, an emergency stop, a disable)
+    RELEASE = "release"  # leave it as it is, free for the next run
+
+
 @dataclass
 class _Run:
-    """The active run, as the loop sees it (guarded by the dispatcher's lock)."""
+    """The active run, as the loop sees it (guarded by the dispatcher's lock).
+
+    Its own state machine is ``state`` (RunState) with ``resume_pending`` (resumed, waiting
+    for the drive to be at rest before streaming the rest) and ``closing`` (ended: what
+    happens at rest). The stream's position and the record's figures are typed parts of
+    their own, ``stream`` and ``recording``, kept apart so the drive link process can own
+    the first and the web process the second.
+    """
 
     run_id: str
     plan: Plan
-    program: Program
     created_at: str
     decel_mm_s2: float
-    captures: dict[int, dict[str, Any]]  # mission sample -> the defect captured there
+    stream: StreamPosition
+    recording: Recording
     state: RunState = R.QUEUED
     started_at: str | None = None
     ended_at: str | None = None
     reason: str | None = None
-    progress: float = 0.0
-    base: int = 0  # the drive's setpoints_received when the current program began streaming
-    last_offset: int | None = None  # stream offset of the last setpoint the drive ran
-    stream_ended: bool = False
     resume_pending: bool = False
-    closing: str | None = None  # once ended: "disable" or "release" when the drive is at rest
-    t0_s: float = 0.0
-    done_since_s: float | None = None
-    fed_at_s: float = 0.0  # drive time the drive last ran one of this run's setpoints
-    captured: set[int] = field(default_factory=set)
+    closing: Closing | None = None  # set when the run ends, while the drive comes to rest
 
     def info(self) -> RunInfo:
         return RunInfo(
@@ -99,7 +108,7 @@ class _Run:
             plan_id=self.plan.plan_id,
             mission_name=self.plan.mission.name,
             state=self.state,
-            progress=self.progress,
+            progress=self.recording.progress,
             created_at=self.created_at,
             started_at=self.started_at,
             ended_at=self.ended_at,
@@ -264,10 +273,10 @@ class Dispatcher:
             run = _Run(
                 run_id=uuid.uuid4().hex,
                 plan=plan,
-                program=Program(pieces),
                 created_at=utc_now(),
                 decel_mm_s2=self._stop_decel(pieces),
-                captures={d["sample"]: d for d in _defects(plan)},
+                stream=StreamPosition(Program(pieces)),
+                recording=Recording({d["sample"]: d for d in _defects(plan)}, plan.t_s.size),
             )
             self.store.create_run(
                 run.info(), plan.summary(), plan.mission.to_json(), _defects(plan), continues
@@ -332,7 +341,7 @@ class Dispatcher:
             if run is not None and run.state in ACTIVE_STATES:
                 self._stop_run(run, R.ABORTED, "emergency stop")
             elif run is not None:
-                run.closing = "disable"
+                run.closing = Closing.DISABLE
                 self._record(run, "command", "emergency stop (the run had already ended)", {})
             if self._active is None:  # no run owns the drive: disable it once at rest
                 if self.drive.telemetry().at_rest:
@@ -400,7 +409,7 @@ class Dispatcher:
             if run is not None and run.state in ACTIVE_STATES:
                 self._stop_run(run, R.ABORTED, DISABLED_DURING_RUN)
             elif run is not None:  # ended, still coming to rest: disable, not just release
-                run.closing = "disable"
+                run.closing = Closing.DISABLE
                 self._record(
                     run, "command", "drive disable (the run had already ended): at rest", {}
                 )
@@ -656,43 +665,45 @@ class Dispatcher:
             self._check_drive(telemetry)
             self.drive.configure(run.plan.control_rate_hz, run.decel_mm_s2)
         except (ConflictError, DriveError, ValueError) as exc:
-            self._end(run, R.FAULTED, f"the run could not start: {exc}", "release")
+            self._end(run, R.FAULTED, f"the run could not start: {exc}", Closing.RELEASE)
             return
-        run.base = self.drive.telemetry().setpoints_received
-        run.t0_s = run.fed_at_s = telemetry.t_s
+        run.stream.restart(
+            run.stream.program, self.drive.telemetry().setpoints_received, telemetry.t_s
+        )
+        run.recording.t0_s = telemetry.t_s
         run.started_at = utc_now()
         self._set_state(run, R.RUNNING, "started")
 
     def _feed(self, run: _Run) -> None:
         if run.state is not R.RUNNING or run.closing is not None:
             return
+        stream = run.stream
         telemetry = self.drive.telemetry()
         if telemetry.state is not DriveState.OPERATION_ENABLED:
             return
         if run.resume_pending:
             if not (telemetry.at_rest and telemetry.motion is Motion.HOLD):
                 return  # still decelerating from the pause
-            if run.program.exhausted and run.last_offset == run.program.total - 1:
+            if stream.at_end:
                 # Paused while settling after the last setpoint: nothing is left to stream,
                 # so settle again (a fresh window) instead of waiting for setpoints.
                 run.resume_pending = False
-                run.done_since_s = None
-                run.fed_at_s = telemetry.t_s
+                stream.settling_since_s = None
+                stream.fed_at_s = telemetry.t_s
                 self._record(run, "info", "resumed at the end: settling on the last setpoint", {})
                 return
             here = np.asarray(telemetry.reference_position_mm)
             try:
-                run.program = run.program.remainder(
-                    run.last_offset, here, self.robot, run.plan.mission
+                rest = stream.program.remainder(
+                    stream.last_offset, here, self.robot, run.plan.mission
                 )
             except ConflictError as exc:
-                self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", "release")
+                self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
                 return
-            run.base, run.last_offset = telemetry.setpoints_received, None
-            run.stream_ended = run.resume_pending = False
-            run.fed_at_s = telemetry.t_s
-            if run.program.pieces and run.program.pieces[0].kind == "rejoin":
-                leg = run.program.pieces[0].plan
+            stream.restart(rest, telemetry.setpoints_received, telemetry.t_s)
+            run.resume_pending = False
+            if rest.pieces and rest.pieces[0].kind == "rejoin":
+                leg = rest.pieces[0].plan
                 self._record(
                     run,
                     "info",
@@ -703,17 +714,17 @@ class Dispatcher:
         rate = telemetry.control_rate_hz
         want = round((self.tick_s + self.lookahead_s) * rate) - telemetry.buffered_setpoints
         try:
-            if want > 0 and not run.program.exhausted:
-                self.drive.stream_setpoints(run.program.next_block(want))
-            if run.program.exhausted and not run.stream_ended:
+            if want > 0 and not stream.program.exhausted:
+                self.drive.stream_setpoints(stream.program.next_block(want))
+            if stream.program.exhausted and not stream.ended:
                 self.drive.end_stream()
-                run.stream_ended = True
+                stream.ended = True
         except DriveError:
             pass  # the drive changed state under us; _absorb sees it and ends the run
 
     def _open_stream_s(self, run: _Run) -> float | None:
         """The setpoint time buffered in the drive while the run streams, else None."""
-        if run.state is not R.RUNNING or run.resume_pending or run.stream_ended:
+        if run.state is not R.RUNNING or run.resume_pending or run.stream.ended:
             return None
         telemetry = self.drive.telemetry()
         if telemetry.state is not DriveState.OPERATION_ENABLED:
@@ -744,19 +755,17 @@ class Dispatcher:
 
     def _absorb_samples(self, run: _Run, trace: DriveTrace) -> None:
         """Progress, captures and decimated telemetry from the cycles of one sync."""
-        k = trace.cycles
-        offsets = trace.sequence - run.base
-        streamed = (trace.sequence >= 0) & (offsets >= 0) & (offsets < run.program.total)
+        k, stream, recording = trace.cycles, run.stream, run.recording
+        streamed, offsets = stream.offsets(trace.sequence)
         phase = np.full(k, "hold", dtype=object)
         sample = np.full(k, -1, dtype=np.int64)
         target = trace.reference_position_mm.copy()
         if streamed.any():
             rows = np.flatnonzero(streamed)
-            run.last_offset = int(offsets[rows[-1]])
-            run.fed_at_s = float(trace.t_s[rows[-1]])
-            index, samples = run.program.locate(offsets[rows])
+            stream.ran(int(offsets[rows[-1]]), float(trace.t_s[rows[-1]]))
+            index, samples = stream.program.locate(offsets[rows])
             for i in np.unique(index).tolist():
-                piece = run.program.pieces[i]
+                piece = stream.program.pieces[i]
                 mine = rows[index == i]
                 picked = samples[index == i]
                 phase[mine] = piece.kind
@@ -766,9 +775,8 @@ class Dispatcher:
         phase[~streamed] = trace.motion[~streamed]  # hold, ramp, extrapolate or brake
         mission_rows = np.flatnonzero(sample >= 0)
         if mission_rows.size:
-            n = run.plan.t_s.size
-            run.progress = max(run.progress, float(sample[mission_rows].max()) / max(n - 1, 1))
-            pending = [c for c in run.captures if c not in run.captured]
+            recording.ran_samples(sample[mission_rows])
+            pending = recording.pending_captures()
             for row in mission_rows[np.isin(sample[mission_rows], pending)].tolist():
                 self._capture(run, trace, row, int(sample[row]))
         if self.cameras is not None:  # the open exposure windows take this sync's poses
@@ -789,7 +797,7 @@ class Dispatcher:
         rows_out = [
             (t, str(ph), None if s < 0 else s, str(st), *values)
             for t, ph, s, st, values in zip(
-                (trace.t_s[keep] - run.t0_s).tolist(),
+                (trace.t_s[keep] - recording.t0_s).tolist(),
                 phase[keep].tolist(),
                 sample[keep].tolist(),
                 trace.state[keep].tolist(),
@@ -802,18 +810,17 @@ class Dispatcher:
         if last_xy is None:
             drive_xy = trace.drive_position_mm[-1]
             last_xy = (float(drive_xy[0]), float(drive_xy[1]))
-        self.store.add_telemetry(run.run_id, rows_out, run.progress, last_xy)
+        self.store.add_telemetry(run.run_id, rows_out, recording.progress, last_xy)
 
     def _capture(self, run: _Run, trace: DriveTrace, row: int, sample: int) -> None:
         """The camera's shot at a dwell: where the sensors say the platform is."""
-        if sample in run.captured:
+        defect = run.recording.take_capture(sample)
+        if defect is None:
             return
-        run.captured.add(sample)
-        defect = run.captures[sample]
         measured = _xy(trace.position_mm[row])
         target = defect["target_mm"]
         error = None if measured is None else math.dist(measured, target)
-        t_s = float(trace.t_s[row] - run.t0_s)
+        t_s = float(trace.t_s[row] - run.recording.t0_s)
         words = "no position (sensors)" if error is None else f"{error:.2f} mm from the target"
         self._record(
             run,
@@ -837,38 +844,38 @@ class Dispatcher:
         """End the run when the drive says so, complete it, or release the drive."""
         if run.state in (R.RUNNING, R.PAUSED):
             if telemetry.state is not DriveState.OPERATION_ENABLED:
-                self._end(run, R.FAULTED, _drive_trouble(telemetry), "release")
+                self._end(run, R.FAULTED, _drive_trouble(telemetry), Closing.RELEASE)
             elif (
                 run.state is R.RUNNING
                 and not run.resume_pending
-                and run.program.exhausted
-                and run.last_offset == run.program.total - 1
+                and run.stream.at_end
                 and telemetry.motion is Motion.HOLD
             ):
-                if run.done_since_s is None:
-                    run.done_since_s = telemetry.t_s
+                if run.stream.settling_since_s is None:
+                    run.stream.settling_since_s = telemetry.t_s
                 settled = telemetry.at_rest and max(map(abs, telemetry.following_error_mm)) < (
                     self.settle_mm
                 )
-                if settled or telemetry.t_s - run.done_since_s >= self.settle_timeout_s:
+                waited_s = telemetry.t_s - run.stream.settling_since_s
+                if settled or waited_s >= self.settle_timeout_s:
                     self._complete(run, telemetry)
             elif (
                 run.state is R.RUNNING
                 and not run.resume_pending
-                and telemetry.t_s - run.fed_at_s > self.stall_timeout_s
+                and telemetry.t_s - run.stream.fed_at_s > self.stall_timeout_s
             ):
                 reason = (
                     f"the drive ran none of the setpoints sent to it for "
                     f"{self.stall_timeout_s:g} s (its reference: {telemetry.motion}): "
                     "the setpoint stream is not reaching it"
                 )
-                self._stop_run(run, R.FAULTED, reason, closing="release")
+                self._stop_run(run, R.FAULTED, reason, closing=Closing.RELEASE)
         # Released only once the drive has settled: at rest, and past its fault reaction
         # (it reports 'fault' a cycle after the ramp; idle, the simulated one never would).
         settled = telemetry.at_rest and telemetry.state is not DriveState.FAULT_REACTION_ACTIVE
         at_rest = settled or telemetry.state not in POWERED
         if run.state not in ACTIVE_STATES and run.closing is not None and at_rest:
-            if run.closing == "disable":
+            if run.closing is Closing.DISABLE:
                 self.drive.disable()
                 self._record(run, "drive", "at rest: drive disabled", {})
             else:  # a client that saw the run end (``stopping``) learns that it may go on
@@ -876,12 +883,12 @@ class Dispatcher:
             self._release()
 
     def _complete(self, run: _Run, telemetry: DriveTelemetry) -> None:
-        run.progress = 1.0
+        run.recording.complete()
         end = run.plan.position_mm[-1]
         reached = None if telemetry.position_mm is None else list(telemetry.position_mm)
         error = None if reached is None else math.dist(reached, end)
         words = "unknown" if error is None else f"{error:.2f} mm"
-        self._end(run, R.COMPLETED, f"completed: final position error {words}", "release")
+        self._end(run, R.COMPLETED, f"completed: final position error {words}", Closing.RELEASE)
         self._record(
             run,
             "info",
@@ -889,7 +896,9 @@ class Dispatcher:
             {"target_mm": _xy(end), "reached_mm": reached, "error_mm": error},
         )
 
-    def _stop_run(self, run: _Run, state: RunState, reason: str, closing: str = "disable") -> None:
+    def _stop_run(
+        self, run: _Run, state: RunState, reason: str, closing: Closing = Closing.DISABLE
+    ) -> None:
         if run.state is R.QUEUED:
             self._end(run, state, f"{reason} before it started", None)
             self._release()
@@ -922,7 +931,7 @@ class Dispatcher:
         self.store.update_run(run.info())
         self._record(run, "state", reason, {"previous": str(previous), "state": str(state)})
 
-    def _end(self, run: _Run, state: RunState, reason: str, closing: str | None) -> None:
+    def _end(self, run: _Run, state: RunState, reason: str, closing: Closing | None) -> None:
         run.ended_at = utc_now()
         run.closing = closing
         self._set_state(run, state, reason)
@@ -945,7 +954,8 @@ class Dispatcher:
         t_s = None
         if run.started_at is not None:
             t_s = float(
-                (drive_t_s if drive_t_s is not None else self.drive.telemetry().t_s) - run.t0_s
+                (drive_t_s if drive_t_s is not None else self.drive.telemetry().t_s)
+                - run.recording.t0_s
             )
         self.store.add_event(run.run_id, kind, message, data, t_s)
 

@@ -104,7 +104,7 @@ def main() -> None:
         wall_s = time.monotonic() - t0
         cpu_s = time.process_time() - cpu0
         twin.record_sync_times = False
-        cadence = dispatcher.cadence()
+        cadence = dispatcher.cadence().to_dict()
         report = dispatcher.report(run.run_id)
         rows = [r for r in dispatcher.telemetry(run.run_id) if r["phase"] == "mission"]
         path_error = [

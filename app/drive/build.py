@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from app.drive.canopen.master import CanopenDrive, Pacing
 from app.drive.canopen.twin import DriveTwin
+from app.drive.protocol import Drive
 from app.drive.simulator import SimulatedDrive
 from app.settings import Settings
 from cdpr_core import RobotConfig
 
 
-def build_drive(settings: Settings, robot: RobotConfig) -> SimulatedDrive | CanopenDrive:
-    """The drive of ``settings.drive``, started.
+def build_drive(settings: Settings, robot: RobotConfig) -> Drive:
+    """The drive of ``settings.drive``, started (typed as the protocol: the type checker
+    holds both implementations to it).
 
     For CANopen every setting is checked before the bus is touched (CanopenConfigError in
     words), so a bad one starts nothing. On the ``virtual`` interface the drive twin (the

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from app.auth import TokenRegistry
-from app.drive.canopen.master import CanopenDrive
-from app.drive.simulator import SimulatedDrive
+from app.drive.protocol import Drive
 from app.findings.service import FindingService
 from app.idempotency import IdempotencyStore
 from app.missions import MissionStore
@@ -32,8 +31,8 @@ class Services:
     plans: PlanService
     plant: PlantService
     runs: RunStore
-    # What app/drive/build.py makes; both also take injected faults (POST /drive/sim/faults).
-    drive: SimulatedDrive | CanopenDrive
+    # What app/drive/build.py makes; injected faults go through app.drive's FaultInjector.
+    drive: Drive
     dispatcher: Dispatcher
     idempotency: IdempotencyStore
     findings: FindingService  # findings, their audit, and who did what

@@ -18,7 +18,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from app.drive.faults import Fault
+from app.drive.backend import DriveBackend
+from app.drive.faults import Fault, FaultKind
+from app.drive.motion import Motion
 from app.drive.state_machine import DriveState
 
 Array = NDArray[np.float64]
@@ -36,14 +38,14 @@ class DriveTelemetry:
 
     ``position_mm`` is estimated from the string-pot sensors L1, L4 (None when their
     readings meet no pose); ``drive_position_mm`` from the winch encoders L2, L3.
-    ``motion`` is the reference's mode: hold, stream, extrapolate, ramp or brake.
+    ``motion`` is where the reference came from in the last cycle (``Motion``).
     """
 
     t_s: float
     state: DriveState
     homed: bool
     at_rest: bool
-    motion: str
+    motion: Motion
     control_rate_hz: float
     quick_stop_decel_mm_s2: float
     setpoint_mm: tuple[float, float]
@@ -67,7 +69,7 @@ class DriveTelemetry:
             "state": str(self.state),
             "homed": self.homed,
             "at_rest": self.at_rest,
-            "motion": self.motion,
+            "motion": str(self.motion),
             "control_rate_hz": self.control_rate_hz,
             "quick_stop_decel_mm_s2": self.quick_stop_decel_mm_s2,
             "setpoint_mm": {"L2": self.setpoint_mm[0], "L3": self.setpoint_mm[1]},
@@ -110,7 +112,7 @@ class DriveTrace:
     """What the drive measured in each of the k cycles of one ``sync``.
 
     cycle (k,) int: the drive's cycle counter; t_s (k,); state (k,) object: DriveState;
-    motion (k,) object: where the reference came from (stream, hold, extrapolate, ramp, brake);
+    motion (k,) object: the ``Motion`` of each cycle (where the reference came from);
     sequence (k,) int: the sequence number of the streamed setpoint executed in that cycle
     (its index in the order received), -1 where the drive made the reference itself
     (hold, ramp, extrapolation); setpoint_mm (k, 2); cable_length_mm (k, 4) (L1, L4 as the
@@ -144,16 +146,45 @@ class DriveTrace:
 
 
 @runtime_checkable
+class FaultInjector(Protocol):
+    """Causes that strike a simulated drive (app/drive/faults.py), kept apart from ``Drive``:
+    the simulator implements it, and so does the CANopen drive twin (it injects into the
+    simulator behind the bus); a real drive has nothing to inject into, and its
+    ``Drive.fault_injector`` is None.
+
+    Injection never sets a fault: the drive has to detect the consequence, as a real one
+    would.
+    """
+
+    def inject_fault(self, kind: FaultKind, after_s: float = 0.0) -> None:
+        """Make ``kind`` strike ``after_s`` seconds of drive time from now (0: next cycle)."""
+
+    def clear_fault(self, kind: FaultKind | None = None) -> None:
+        """Remove an injected cause (all of them when ``kind`` is None)."""
+
+
+@runtime_checkable
 class Drive(Protocol):
     """A two-axis winch drive in cyclic synchronous position mode (CiA 402 shaped).
 
-    Commands raise app.errors.ConflictError, in words, when the state forbids them.
+    Commands raise app.drive.errors.DriveStateError, in words, when the state forbids them
+    (DriveBusError when a drive on a bus refuses or does not answer).
     """
 
     @property
     def state(self) -> DriveState: ...
 
     def telemetry(self) -> DriveTelemetry: ...
+
+    def backend(self) -> DriveBackend:
+        """Which drive this is (simulated, or CANopen with its bus and nodes)."""
+
+    @property
+    def fault_injector(self) -> FaultInjector | None:
+        """What injects faults into this drive, or None when nothing can (a real drive)."""
+
+    def close(self) -> None:
+        """Leave the bus and stop the drive's threads (the console is stopping)."""
 
     def enable(self) -> None:
         """Walk the state machine to operation_enabled (from switch_on_disabled,

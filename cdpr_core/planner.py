@@ -18,6 +18,7 @@ import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -39,7 +40,7 @@ from cdpr_core.profiles import (
     trapezoid_phase_samples,
 )
 from cdpr_core.robot import RobotConfig
-from cdpr_core.settle import settle_summary
+from cdpr_core.settle import SettlePrediction, predict_settle
 from cdpr_core.shaping import shape_segments
 from cdpr_core.statics import tension_margin_n, tensions_from_geometry
 from cdpr_core.targets import Target, resolve_waypoints, targets_of
@@ -156,6 +157,12 @@ class Plan:
         """Per-cycle increments dL of L2, L3 ("position discrete differentiation"), (N-1, 2)."""
         return np.diff(self.setpoints_mm, axis=0)
 
+    @cached_property
+    def settle(self) -> SettlePrediction:
+        """The settle prediction at each stop (cdpr_core/settle.py), computed once a plan:
+        it costs about 14 ms, and the summary, the dispatcher and the scene all ask."""
+        return predict_settle(self)
+
     def summary(self) -> dict[str, Any]:
         """A JSON-friendly overview: duration, peaks, margins, segments, warnings, violations."""
         speed, accel = np.abs(self.cable_speed_mm_s), np.abs(self.cable_accel_mm_s2)
@@ -198,7 +205,7 @@ class Plan:
             "violations": [v.to_dict() for v in self.violations],
             "station": None if self.station is None else self.station.model_dump(),
             "targets": [t.to_dict() for t in self.targets],
-            "settle": settle_summary(self),
+            "settle": self.settle.to_dict([w.label for w in self.waypoints[1:]]),
         }
 
 

@@ -272,5 +272,6 @@ def predict_settle(plan: Plan) -> SettlePrediction:
 
 
 def settle_summary(plan: Plan) -> dict[str, Any]:
-    """``predict_settle`` as JSON for the plan summary, with the stops' labels."""
-    return predict_settle(plan).to_dict([w.label for w in plan.waypoints[1:]])
+    """The plan's settle prediction (``Plan.settle``, computed once) as JSON, with the
+    stops' labels."""
+    return plan.settle.to_dict([w.label for w in plan.waypoints[1:]])

@@ -1,13 +1,16 @@
 """The camera's pictures of a run: exposure windows, the render worker, the capture record.
 
-At each dwell the dispatcher calls ``expose`` at the capture's control cycle (the middle of
-the dwell) and ``observe`` with every later sync of the run. ``observe`` collects, cycle by
-cycle, the simulator's **true** platform positions over the exposure window (the trace's
-``true_mm``; a real drive has none, so its winch-encoder position stands in),
-``exposure_ms`` long at the control rate: ``round(exposure_s * rate) + 1`` poses from the
-window's start to its end. The string pots' estimate at the start is kept beside them. A
-full window is queued; nothing else happens in the realtime loop (a few numpy slices a sync
-and one SQLite row per capture, as for its event).
+At each dwell the dispatcher calls ``expose`` at the arrival's control cycle and
+``observe`` with every later sync of the run. Until the platform is still, a settle watch
+(app/runs/settle_watch.py) judges the string pots' history; the exposure window opens at
+its first still cycle (``settle_s`` after arrival), or at the dwell's last exposure,
+flagged ``settled: false``. Then ``observe`` collects, cycle by cycle, the simulator's
+**true** platform positions over the exposure window (the trace's ``true_mm``; a real
+drive has none, so its winch-encoder position stands in), ``exposure_ms`` long at the
+control rate: ``round(exposure_s * rate) + 1`` poses from the window's start to its end.
+The string pots' estimate at the start is kept beside them. A full window is queued;
+nothing else happens in the realtime loop (a few numpy slices a sync and one SQLite row
+per capture, as for its event).
 
 A thread of this module's own takes the queue and hands each window to the render worker
 process (app/camera/worker.py), which renders, encodes and stores the PNG under
@@ -39,6 +42,8 @@ from app.camera.render import WallScene
 from app.camera.storage import capture_path
 from app.camera.worker import RenderWorker
 from app.drive.protocol import DriveTrace
+from app.runs.settle_gate import sensors_can_tell
+from app.runs.settle_watch import Opening, SettleWatch
 from app.runs.store import RunStore
 from app.settings import EXAMPLES_DIR, Settings
 from cdpr_core import CameraSpec, Plant, RobotConfig
@@ -60,6 +65,7 @@ class _Exposure:
     needed: int  # poses from the window's start to its end
     estimate_mm: tuple[float, float] | None
     plant: Plant  # the frame's station when the window opened
+    settle: dict[str, Any] = field(default_factory=dict)  # settle_s, settled, source, note
     chunks: list[F64] = field(default_factory=list)
     have: int = 0
 
@@ -73,6 +79,7 @@ class _Job:
     complete: bool
     pose_source: str
     plant: Plant
+    settle: dict[str, Any]
 
 
 def capture_seed(run_id: str, waypoint: int) -> int:
@@ -97,7 +104,10 @@ class CaptureJobs:
         renderer: RenderWorker,
         data_dir: Path,
         plant: Callable[[], Plant] | None = None,
+        sensor_step_mm: float = 0.0,
     ) -> None:
+        """``sensor_step_mm``: the string pots' resolution or noise, mm; too coarse for the
+        camera's blur limit, the settle watch waits the plan's predicted settle instead."""
         self.store = store
         self.scene = scene
         # Where the frame stands now (app/plant): a station move moves what the camera sees.
@@ -106,6 +116,8 @@ class CaptureJobs:
         self.renderer = renderer
         self.data_dir = Path(data_dir)
         self._open: list[_Exposure] = []
+        self._watches: list[SettleWatch] = []
+        self._use_model = not sensors_can_tell(self.camera, sensor_step_mm)
         self._queue: queue.Queue[_Job | None] = queue.Queue()
         self._listeners: list[Listener] = []
         self._thread: threading.Thread | None = None
@@ -115,18 +127,36 @@ class CaptureJobs:
     # --- the dispatcher's side (realtime loop: cheap) ----------------------------------
 
     def expose(self, run_id: str, defect: dict[str, Any], trace: DriveTrace, row: int) -> None:
-        """Open the exposure window of ``defect`` at the trace's cycle ``row``."""
-        rate = trace.telemetry.control_rate_hz
-        needed = max(1, round(self.camera.exposure_s * rate)) + 1
-        estimate = _finite_xy(trace.position_mm[row])
-        plant = self._plant()
-        self._open.append(_Exposure(run_id, defect, float(trace.t_s[row]), needed, estimate, plant))
+        """The platform arrived at ``defect`` at the trace's cycle ``row``: watch it settle,
+        then open the exposure window (``observe``)."""
+        arrival_s = float(trace.t_s[row])
+        self._watches.append(SettleWatch(run_id, defect, self.camera, arrival_s, self._use_model))
         self.store.put_capture(run_id, int(defect["waypoint"]), "pending", _basics(defect))
         with self._idle:
             self._busy += 1
 
+    def _open_window(self, watch: SettleWatch, opening: Opening, trace: DriveTrace) -> None:
+        rate = trace.telemetry.control_rate_hz
+        needed = max(1, round(self.camera.exposure_s * rate)) + 1
+        row = int(np.searchsorted(trace.t_s, opening.t0_s - 0.5 / rate))
+        estimate = _finite_xy(trace.position_mm[min(row, trace.cycles - 1)])
+        exposure = _Exposure(
+            watch.run_id, watch.defect, opening.t0_s, needed, estimate, self._plant(),
+            opening.settle,
+        )  # fmt: skip
+        self._open.append(exposure)
+
     def observe(self, run_id: str, trace: DriveTrace) -> None:
-        """Add this sync's true poses to the open windows of ``run_id``; queue full ones."""
+        """Judge the settling platforms of ``run_id`` on this sync's sensed poses, then add
+        its true poses to the open windows; queue full ones."""
+        for watch in list(self._watches):
+            if watch.run_id != run_id:  # the run ended without run_ended: never mix runs
+                self._abandon(watch)
+                continue
+            opening = watch.feed(trace)
+            if opening is not None:
+                self._watches.remove(watch)
+                self._open_window(watch, opening, trace)
         if not self._open:
             return
         true = trace.true_mm
@@ -145,9 +175,16 @@ class CaptureJobs:
                 self._submit(exposure, trace)
 
     def run_ended(self, run_id: str) -> None:
-        """The run released the drive: render what its open windows have."""
+        """The run released the drive: render what its open windows have; a platform still
+        settling gets no picture, in words."""
+        for watch in [w for w in self._watches if w.run_id == run_id]:
+            self._abandon(watch)
         for exposure in [e for e in self._open if e.run_id == run_id]:
             self._submit(exposure, None)
+
+    def _abandon(self, watch: SettleWatch) -> None:
+        self._watches.remove(watch)
+        self._fail(watch.run_id, watch.defect, "the run ended while the platform settled")
 
     def _submit(self, exposure: _Exposure, trace: DriveTrace | None) -> None:
         self._open.remove(exposure)
@@ -164,6 +201,7 @@ class CaptureJobs:
                 exposure.have >= exposure.needed,
                 source,
                 exposure.plant,
+                exposure.settle,
             )
         )
         self._start()
@@ -194,6 +232,7 @@ class CaptureJobs:
             **self._geometry(job.defect, metadata, job.plant),
             "exposure_complete": job.complete,
             "pose_source": job.pose_source,
+            **job.settle,
         }
         self.store.put_capture(job.run_id, waypoint, "stored", data, image=name)
         self._done()
@@ -303,6 +342,8 @@ class CaptureJobs:
             "sharp": data.get("sharp"),
             "blur_px": data.get("blur_px"),
             "sharpness": data.get("sharpness"),
+            "settle_s": data.get("settle_s"),
+            "settled": data.get("settled"),
         }
 
 

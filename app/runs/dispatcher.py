@@ -54,6 +54,7 @@ from app.runs.continuation import annotate_report
 from app.runs.models import ACTIVE_STATES, RunInfo, RunState, utc_now
 from app.runs.program import Piece, Program, plan_leg
 from app.runs.report import build_report
+from app.runs.settle_watch import predicted_settle
 from app.runs.store import RunStore
 from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig, Station
@@ -958,20 +959,21 @@ def _drive_trouble(telemetry: DriveTelemetry) -> str:
 
 
 def _defects(plan: Plan) -> list[dict[str, Any]]:
-    """Waypoints with a dwell: the camera captures at the middle of each dwell."""
+    """Waypoints with a dwell: the dispatcher records the arrival, and the camera takes the
+    picture once the platform is still (app/runs/settle_watch.py)."""
     out = []
     for j, wp in enumerate(plan.waypoints):
         if wp.dwell_s <= 0:
             continue
-        arrival, departure = int(plan.arrival_sample[j]), int(plan.departure_sample[j])
         out.append(
             {
                 "waypoint": j,
                 "label": wp.label or f"waypoint {j + 1}",
                 "target_mm": list(wp.frame_mm),
                 "dwell_s": float(wp.dwell_s),
-                "sample": (arrival + departure) // 2,
+                "sample": int(plan.arrival_sample[j]),
                 **defect_address(plan, j),  # both forms: frame x/y and wall, tube, elevation
+                **predicted_settle(plan, j),  # the plan's settle_s and lowest mode there
             }
         )
     return out

@@ -18,7 +18,8 @@ def build_report(
     telemetry: list[dict[str, Any]],
     pictures: dict[int, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Per defect (a waypoint with a dwell): target, reached position, error, capture time;
+    """Per defect (a waypoint with a dwell): target, reached position, error, arrival time
+    (``t_s``, ``captured_at``), ``settle_s`` from arrival to the picture and ``settled``;
     a defect the run never reached is listed as missed. ``capture``: the camera's picture
     there (app/runs/captures.py: url, sharp, blur_px, sharpness, image_present, ...), or
     None when the camera took none (off, or the run never got there)."""
@@ -40,6 +41,9 @@ def build_report(
             "t_s": None,
             "capture": (pictures or {}).get(defect["waypoint"]),
         }
+        # Arrival to the picture (app/runs/settle_watch.py); None without a camera.
+        entry["settle_s"] = (entry["capture"] or {}).get("settle_s")
+        entry["settled"] = (entry["capture"] or {}).get("settled")
         if event is not None:
             data = event["data"]
             entry.update(

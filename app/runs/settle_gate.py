@@ -59,6 +59,12 @@ def _checked(t_s: ArrayLike, position_mm: ArrayLike) -> tuple[Array, Array]:
     return t, p
 
 
+def sensors_can_tell(camera: CameraSpec, sensor_resolution_mm: float) -> bool:
+    """True when one step of the sensors' resolution (or noise), mm, is at most half the
+    camera's blur limit: only then can they tell a sharp picture from a blurred one."""
+    return sensor_resolution_mm / camera.mm_per_px <= _RESOLUTION_FRACTION * camera.max_blur_px
+
+
 def window_blur_px(t_s: ArrayLike, position_mm: ArrayLike, camera: CameraSpec) -> Array:
     """Blur of the exposure starting at each sample, px, (n,); NaN where the exposure runs
     past the last sample."""
@@ -95,7 +101,7 @@ def settle_gate(
         )
     limit = camera.max_blur_px
     resolution_px = sensor_resolution_mm / camera.mm_per_px
-    if resolution_px > _RESOLUTION_FRACTION * limit:
+    if not sensors_can_tell(camera, sensor_resolution_mm):
         return SettleVerdict(
             False,
             math.nan,

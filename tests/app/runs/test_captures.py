@@ -124,11 +124,13 @@ def test_a_capture_while_moving_is_flagged_not_sharp(
     robot: RobotConfig, store: RunStore, cameras: CaptureJobs, dwell_plan: Plan
 ) -> None:
     """The exposure window takes whatever the true path did: here the platform is pushed
-    off its dwell (a simulated trace moving at 200 mm/s during the exposure)."""
+    off its dwell (a simulated trace moving at 200 mm/s during the exposure) while the
+    string pots read it still, so the settle gate opens the window once it has seen a
+    history of stillness (half a 10 Hz period and one exposure: 55 ms)."""
     drive = SimulatedDrive(robot)
     drive.enable()
     drive.home()
-    trace = drive.sync(20)
+    trace = drive.sync(100)
     t = trace.t_s - trace.t_s[0]
     moving = np.column_stack([1000 + 200.0 * t, np.full(t.size, 1000.0)])
     trace = replace(trace, true_mm=moving)
@@ -143,6 +145,8 @@ def test_a_capture_while_moving_is_flagged_not_sharp(
     expected = 200.0 * robot.camera.exposure_s / robot.camera.mm_per_px
     assert entry["blur_px"] == pytest.approx(expected, rel=0.1)
     assert not entry["sharp"]
+    assert entry["settled"] and entry["settle_source"] == "string pots"
+    assert entry["settle_s"] == pytest.approx(0.055, abs=0.0015)
 
 
 def _info(run_id: str, plan: Plan) -> RunInfo:

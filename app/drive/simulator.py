@@ -66,11 +66,43 @@ class SimulatorConfig:
     seed: int | None = 0
     start_position_mm: tuple[float, float] | None = None
     faults: tuple[tuple[str, float], ...] = ()
-    # The platform sways on elastic cables (app/drive/sway.py) when True; False keeps the
-    # rigid platform of before, where the true pose is where L2, L3 put it. Off by default
-    # until the fault diagnosis is settled: with sway, a jammed drum at speed snaps the
-    # cable and trips slack_cable before following_error (docs/settle.md).
-    sway: bool = False
+    # The platform sways on elastic cables (app/drive/sway.py): the honest simulation, so
+    # on by default. False keeps the rigid platform, where the true pose is where L2, L3
+    # put it (tests that need a rigid reference, benches comparing the two).
+    sway: bool = True
+
+
+# A winch lagging its setpoint by more than this when a tension trips is the likelier
+# cause: the servo lags under 0.4 mm on a 200 mm/s plan, a jammed drum 2.5 mm 13 ms in.
+BLOCKED_DRUM_LAG_MM = 1.0
+
+
+def _blocked_drum(
+    name: str, cable: str, value: float, j: int, m: _Measured, cfg: SimulatorConfig, t: float
+) -> Fault | None:
+    """A tension trip while a winch stands behind its setpoint is that drum's fault: on
+    elastic cables a blocked drum slackens or overstretches its cable within the tension
+    monitor's 10 ms, long before the following error's window would trip. It is reported
+    as the following error it is (and braked: a blocked drum cannot ramp), with the
+    tension as the evidence (docs/settle.md)."""
+    lag = np.abs(m.following_error[j])
+    axis = int(np.argmax(lag))
+    if lag[axis] <= BLOCKED_DRUM_LAG_MM:
+        return None
+    drum = ("L2", "L3")[axis]
+    how = "fell to" if name == "low" else "rose to"
+    return Fault(
+        FaultCode.FOLLOWING_ERROR,
+        f"{drum} following error {lag[axis]:.1f} mm (setpoint {m.setpoint[j, axis]:.1f} mm, "
+        f"actual {m.length23[j, axis]:.1f} mm) while {cable} {how} {value:.1f} N for "
+        f"{cfg.tension_timeout_s * 1000:g} ms: the drum is blocked (on the elastic cable the "
+        f"tension trips before the {cfg.following_error_window_mm:g} mm window's "
+        f"{cfg.following_error_timeout_s * 1000:g} ms)",
+        t,
+        drum,
+        float(lag[axis]),
+        BLOCKED_DRUM_LAG_MM,
+    )
 
 
 def _run_lengths(flags: NDArray[np.bool_], carried: int) -> NDArray[np.int64]:
@@ -649,6 +681,9 @@ class SimulatedDrive:
             cable = ("T2", "T3")[axis]
             value = float(m.tension[j, axis])
             ms = cfg.tension_timeout_s * 1000
+            blocked = _blocked_drum(name, cable, value, j, m, cfg, t)
+            if blocked is not None:
+                return blocked
             if name == "low":
                 return Fault(
                     FaultCode.SLACK_CABLE,

@@ -18,6 +18,7 @@ from .conftest import line_plan, ready_drive, run, stack
 # Across the compliant frame (3000 x 2000 mm): centre, the soft top centre, low left,
 # right and upper left.
 SWAY = SimulatorConfig(sway=True)
+RIGID = SimulatorConfig(sway=False)
 POSES_MM = [(1500, 1000), (1500, 1800), (400, 400), (2600, 900), (600, 1600)]
 
 
@@ -127,12 +128,16 @@ def test_nudge_refuses_bad_numbers_and_a_rigid_platform(robot: RobotConfig) -> N
     with pytest.raises(ValueError, match="finite"):
         ready_drive(robot, SWAY).nudge_platform((float("nan"), 0.0))
     with pytest.raises(ValueError, match="rigid"):
-        ready_drive(robot).nudge_platform((0.1, 0.0))
+        ready_drive(robot, RIGID).nudge_platform((0.1, 0.0))
+
+
+def test_sway_is_on_by_default() -> None:
+    assert SimulatorConfig().sway
 
 
 def test_without_sway_the_true_pose_is_the_rigid_one(robot: RobotConfig) -> None:
     plan = line_plan(robot, (1000.0, 1000.0), (1400.0, 1200.0))
-    drive = ready_drive(robot)
+    drive = ready_drive(robot, RIGID)
     drive.stream_setpoints(plan.setpoints_mm)
     traces = run(drive, plan.t_s.size)
     np.testing.assert_array_equal(stack(traces, "true_mm"), stack(traces, "drive_position_mm"))

@@ -971,7 +971,9 @@ def _defects(plan: Plan) -> list[dict[str, Any]]:
                 "label": wp.label or f"waypoint {j + 1}",
                 "target_mm": list(wp.frame_mm),
                 "dwell_s": float(wp.dwell_s),
-                "sample": int(plan.arrival_sample[j]),
+                # The dwell's first held sample: a rejoin after a pause ends on the arrival
+                # sample itself (app/runs/program.py), the mission goes on after it.
+                "sample": min(int(plan.arrival_sample[j]) + 1, int(plan.departure_sample[j])),
                 **defect_address(plan, j),  # both forms: frame x/y and wall, tube, elevation
                 **predicted_settle(plan, j),  # the plan's settle_s and lowest mode there
             }

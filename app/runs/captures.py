@@ -145,6 +145,12 @@ class CaptureJobs:
             opening.settle,
         )  # fmt: skip
         self._open.append(exposure)
+        # The row says when the picture was taken before it is rendered (one row, as at
+        # arrival): a reader sees the settle as soon as the shutter opens.
+        waypoint = int(watch.defect["waypoint"])
+        self.store.put_capture(
+            watch.run_id, waypoint, "pending", {**_basics(watch.defect), **opening.settle}
+        )
 
     def observe(self, run_id: str, trace: DriveTrace) -> None:
         """Judge the settling platforms of ``run_id`` on this sync's sensed poses, then add

@@ -46,8 +46,15 @@ def build_report(
         entry["settled"] = (entry["capture"] or {}).get("settled")
         if event is not None:
             data = event["data"]
+            # The event is the arrival; with the camera on, a picture that failed (the run
+            # ended while the platform settled) captured nothing.
+            failed = (entry["capture"] or {}).get("state") == "failed"
             entry.update(
-                status="captured" if data["measured_mm"] is not None else "no position",
+                status="no picture"
+                if failed
+                else "captured"
+                if data["measured_mm"] is not None
+                else "no position",
                 reached_mm=data["measured_mm"],
                 error_mm=data["error_mm"],
                 captured_at=event["at"],

@@ -19,7 +19,7 @@ from .conftest import OPERATOR, VIEWER
 from .test_runs_api import _ready, _wait_end
 
 # Six defects across the middle of the wall with long dwells: a fault after the first
-# capture leaves several (the capture is mid-dwell: 4 s of drive time to inject it).
+# stored picture leaves several (8 s of dwell each to inject it).
 LABELS = [f"tube {k}" for k in range(1, 7)]
 SIX: dict[str, Any] = {
     "name": "six",
@@ -37,8 +37,11 @@ SIX: dict[str, Any] = {
 
 
 def _captures(client: TestClient, run_id: str) -> int:
-    events = client.get(f"/api/v1/runs/{run_id}/events", headers=VIEWER).json()["events"]
-    return sum(e["kind"] == "capture" for e in events)
+    """Pictures taken: the arrival's event comes before the platform settles, the shutter
+    after it (app/runs/settle_watch.py: the row has its settle_s then), so a fault at the
+    event would leave no picture."""
+    r = client.get(f"/api/v1/runs/{run_id}/captures", headers=VIEWER)
+    return sum(c["settle_s"] is not None for c in r.json()["captures"])
 
 
 def _faulted_mid_way(client: TestClient, mission: dict[str, Any] = SIX) -> str:

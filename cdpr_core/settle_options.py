@@ -97,3 +97,33 @@ def compare_settle(mission: Mission, robot: RobotConfig) -> list[SettleOption]:
         options,
         key=lambda o: (o.time_to_last_sharp_s is None, o.time_to_last_sharp_s or 0.0),
     )
+
+
+# Comparing plans about a dozen variants: a short mission's plan takes 10-20 ms, so up to
+# this many waypoints the comparison stays a fraction of a second (0.2 s for the paper's).
+MAX_COMPARED_WAYPOINTS = 12
+
+
+def fastest_to_sharp(
+    mission: Mission, robot: RobotConfig, this_plan_s: float | None
+) -> dict[str, Any]:
+    """Which profile kind and shaping reach the last sharp picture first, as JSON for a plan's
+    answer: the winner, its figure, this plan's own figure (``this_plan_s``) and every option;
+    for a mission over MAX_COMPARED_WAYPOINTS waypoints, why it was not compared."""
+    n = len(mission.waypoints)
+    if n > MAX_COMPARED_WAYPOINTS:
+        return {
+            "compared": False,
+            "why": f"{n} waypoints, over the {MAX_COMPARED_WAYPOINTS} compared with each plan: "
+            "python -m cdpr_core MISSION --settle compares them",
+        }
+    options = compare_settle(mission, robot)
+    best = next((o for o in options if not o.refused), None)
+    return {
+        "compared": True,
+        "kind": None if best is None else best.kind,
+        "shaping": None if best is None else best.shaping,
+        "time_to_last_sharp_s": None if best is None else best.time_to_last_sharp_s,
+        "this_plan_s": this_plan_s,
+        "options": [o.to_dict() for o in options],
+    }

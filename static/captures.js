@@ -132,7 +132,10 @@ const Captures = (() => {
       `${verdict(c)}; sharpness ${num(c.sharpness, 1)} (variance of the Laplacian, grey levels²; ` +
         "compare with the same place at rest)",
       `exposure ${num(c.exposure_ms, 1)} ms, ${c.n_poses} poses` +
-        (c.exposure_complete === false ? " (cut short: the run ended)" : ""),
+        (c.exposure_complete === false ? " (cut short: the run ended)" : "") +
+        (c.settle_s === null || c.settle_s === undefined ? ""
+          : `; taken ${num(c.settle_s, 2)} s after arrival` +
+            (c.settled === false ? " — NOT SETTLED by the dwell's end" : " (still)")),
       `footprint x ${num(f[0], 0)}..${num(f[2], 0)} mm, y ${num(f[1], 0)}..${num(f[3], 0)} mm; ` +
         `EL ${num(el[0] / 1000, 3)}..${num(el[1] / 1000, 3)} m; tubes ${(c.tubes || []).join(", ")}`,
       `pose ${num(c.pose_mm && c.pose_mm[0], 2)}, ${num(c.pose_mm && c.pose_mm[1], 2)} mm (true); ` +

@@ -11,6 +11,7 @@ from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
 from app.errors import AppError
 from app.plans.service import decimated_samples, samples_csv
+from app.plans.settle_choice import fastest_for
 from cdpr_core import Plan
 
 router = APIRouter(prefix="/plans", tags=["plans"])
@@ -21,6 +22,7 @@ PlanIdPath = Annotated[str, Path(max_length=64, description="plan_id from POST /
 def plan_out(plan: Plan, route: dict[str, Any] | None = None) -> PlanOut:
     summary = plan.summary()
     segments = summary.pop("segments")
+    summary["fastest_to_sharp"] = fastest_for(plan)  # app/plans/settle_choice.py
     return PlanOut(
         plan_id=plan.plan_id,
         mission_name=plan.mission.name,

@@ -37,7 +37,8 @@ REPORT_COLUMNS = (
     "mission", "run_id", "run_date", "started_by", "work_order", "plant", "waypoint", "label",
     "status", "wall", "tube", "across_mm", "elevation_mm", "target_x_mm", "target_y_mm",
     "reached_x_mm", "reached_y_mm", "error_mm", "captured_at", "image", "sharp", "blur_px",
-    "sharpness", "kind", "severity", "note", "measured_size_mm", "finding_by", "finding_at",
+    "sharpness", "settle_s", "settled", "kind", "severity", "note", "measured_size_mm",
+    "finding_by", "finding_at",
 )
 FINDING_COLUMNS = (
     "run_id", "mission_name", "work_order", "waypoint", "label", "wall", "tube", "across_mm",
@@ -113,6 +114,8 @@ def report_rows(report: dict[str, Any]) -> list[dict[str, Any]]:
                 "sharp": capture.get("sharp"),
                 "blur_px": capture.get("blur_px"),
                 "sharpness": capture.get("sharpness"),
+                "settle_s": d.get("settle_s"),  # arrival to the picture (settle watch)
+                "settled": d.get("settled"),
                 "kind": finding.get("kind"),
                 "severity": finding.get("severity"),
                 "note": finding.get("note"),
@@ -323,6 +326,9 @@ def _defect_lines(d: dict[str, Any]) -> list[tuple[str, str]]:
         ("Error", _fmt(d.get("error_mm"), 2, " mm")),
         ("Sharpness", sharp),
     ]
+    if d.get("settle_s") is not None:
+        still = "still" if d.get("settled") else "NOT still: the picture may be blurred"
+        lines.append(("Settle", f"{d['settle_s']:.2f} s after arrival, {still}"))
     return lines
 
 

@@ -80,6 +80,7 @@ def plan_summary_md(plan: Plan, stale: bool = False) -> str:
         f"| peak cable accel. L2, L3 | {accel['L2']:.1f}, {accel['L3']:.1f} mm/s² "
         f"(limit {robot.cable_accel_max_mm_s2:g}) |",
         f"| lowest tension margin | {s['lowest_tension_margin_n']:.2f} N |",
+        *settle_rows_md(s["settle"]),
     ]
     if stale:
         lines.insert(1, "\n*The draft changed since this plan: plan again before dispatching.*")
@@ -91,6 +92,30 @@ def plan_summary_md(plan: Plan, stale: bool = False) -> str:
     if plan.warnings:
         lines += ["", "**Warnings**", ""] + [f"- {md_text(w)}" for w in plan.warnings[:10]]
     return "\n".join(lines)
+
+
+def settle_rows_md(settle: Mapping[str, Any]) -> list[str]:
+    """The plan's settle prediction (cdpr_core/settle.py) as summary rows: the longest wait
+    for a still platform after a stop with a dwell, and the last sharp picture."""
+    stops = [st for st in settle["stops"] if st["dwell_s"] > 0 and st["settle_s"] is not None]
+    if not stops:
+        return []
+    worst = max(stops, key=lambda st: st["settle_s"])
+    where = md_text(worst["label"] or f"stop {worst['segment'] + 1}")
+    mode = worst["lowest_mode_hz"]
+    rows = [
+        f"| settle before a sharp picture | {worst['settle_s']:.2f} s at most ({where}"
+        + (f", lowest mode {mode:.1f} Hz" if mode else "")
+        + ") |"
+    ]
+    if settle["time_to_last_sharp_s"] is not None:
+        extra = settle["extra_hold_s"] or 0.0
+        rows.append(
+            f"| last sharp picture | {settle['time_to_last_sharp_s']:.2f} s"
+            + (f" ({extra:.2f} s of dwell too short to settle)" if extra > 0 else "")
+            + " |"
+        )
+    return rows
 
 
 def bad_segments(violations: Iterable[Violation]) -> list[int]:

@@ -97,6 +97,10 @@ def main() -> None:
         shoot = Shooter(client, args.out)
         shoot.close_notices()  # the software-WebGL notice
         shoot.shot("01_page_and_scene")
+        choose(client, "Shade by", "lowest mode")  # the sway's lowest natural frequency
+        client.frame.get_by_text("lowest natural frequency of the platform").first.wait_for()
+        shoot.shot("18_lowest_mode_shading")
+        choose(client, "Shade by", "tension margin")
 
         for x_mm, y_mm in ((500.0, 1000.0), (1400.0, 1100.0), (1200.0, 600.0)):
             n = len(console.scene_state()["draft"]["waypoints"])

@@ -63,6 +63,28 @@ def css(rgb: RGB | NDArray[np.uint8]) -> str:
     return f"rgb({r},{g},{b})"
 
 
+def mode_legend_html(low_hz: float, high_hz: float, feasible_percent: float) -> str:
+    """The legend of the lowest-mode shading: the colour bar from ``low_hz`` to ``high_hz``."""
+    stops = ", ".join(css(c) for c in margin_colors(np.linspace(0, 1, 9)))
+    r, g, b, a = INFEASIBLE_RGBA
+    middle = (low_hz + high_hz) / 2
+    return (
+        '<div style="font-size:12px;line-height:1.4;padding-right:14px">'
+        "<div><b>Feasible area</b>: lowest natural frequency of the platform's sway "
+        f"({html.escape(f'{feasible_percent:.0f}')}% of the frame; dark: sways slowest and "
+        "longest after a stop)</div>"
+        f'<div style="height:12px;border-radius:3px;background:linear-gradient(90deg,{stops})">'
+        "</div>"
+        '<div style="display:flex;justify-content:space-between">'
+        f"<span>{low_hz:.1f} Hz</span><span>{middle:.1f} Hz</span><span>{high_hz:.1f} Hz</span>"
+        "</div>"
+        f'<div><span style="display:inline-block;width:12px;height:12px;vertical-align:middle;'
+        f'background:rgba({r},{g},{b},{a / 255:.2f});border:1px solid #c66"></span> '
+        "cannot hold still (a tension out of range or inside the edge margin)</div>"
+        "</div>"
+    )
+
+
 def margin_legend_html(top_margin_n: float, feasible_percent: float) -> str:
     """A small legend: the colour bar from 0 N to ``top_margin_n`` and the infeasible swatch."""
     stops = ", ".join(css(c) for c in margin_colors(np.linspace(0, 1, 9)))

@@ -41,6 +41,7 @@ from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
 from app.scene.routing_actions import continue_offer, fastest_words, progress_teller
+from app.scene.shading import shade_workspace
 from app.scene.summary import (
     bad_segments,
     drive_words,
@@ -60,6 +61,7 @@ from cdpr_core import (
     Plan,
     PlanningError,
     Plant,
+    WorkspaceMap,
     plan_id_for,
     workspace_map,
 )
@@ -138,6 +140,7 @@ class Scene:
         self._server: viser.ViserServer | None = None
         self._view: WallView | None = None
         self._panel: ControlPanel | None = None
+        self._workspace: WorkspaceMap | None = None  # the feasible area, shaded (start)
         self._player = Player(self._show_frame)
         self._feed = LiveFeed(self._read_live, self._show_live)
         self._selected: int | None = None
@@ -173,6 +176,7 @@ class Scene:
         self._view = WallView(server, self.robot, self.services.plant.plant)
         self.services.plant.on_move(self._station_moved)
         workspace = workspace_map(self.robot, self._resolution_mm)
+        self._workspace = workspace
         top_n = self._view.show_workspace(workspace)
         self._panel = ControlPanel(server, self.robot, self)
         self._panel.show_legend(margin_legend_html(top_n, 100 * workspace.feasible_fraction))
@@ -656,6 +660,11 @@ class Scene:
     @_action("Animation")
     def set_speed(self, client: Any, name: str) -> None:
         self._player.set_speed(name)
+
+    def set_shading(self, client: Any, name: str) -> None:
+        """Shade the feasible area by tension margin or lowest mode (app/scene/shading.py)."""
+        if self._view is not None and self._panel is not None and self._workspace is not None:
+            shade_workspace(self._view, self._panel, self._workspace, name)
 
     # -- the drive and runs --------------------------------------------------------------------
 

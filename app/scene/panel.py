@@ -18,6 +18,7 @@ from app.scene.draft import PROFILE_KINDS, DraftState
 from app.scene.live import LiveState
 from app.scene.playback import SPEEDS
 from app.scene.plots import SCALES, PlotSpec, length_plot, speed_plot, tension_plot
+from app.scene.shading import SHADINGS
 from app.scene.summary import message_html, status_html
 from cdpr_core import RobotConfig
 
@@ -46,6 +47,7 @@ class PanelActions(Protocol):
     def pause_animation(self, client: viser.ClientHandle) -> None: ...
     def seek(self, client: viser.ClientHandle, t_s: Any) -> None: ...
     def set_speed(self, client: viser.ClientHandle, name: str) -> None: ...
+    def set_shading(self, client: viser.ClientHandle, name: str) -> None: ...
     def drive_command(self, client: viser.ClientHandle, command: str) -> None: ...
     def acknowledge_estop(self, client: viser.ClientHandle) -> None: ...
     def dispatch(self, client: viser.ClientHandle) -> None: ...
@@ -124,6 +126,12 @@ class ControlPanel:
     def _build_plan_tab(self) -> None:
         gui, actions = self._gui, self._actions
         self.legend = gui.add_html("")
+        self.shading = gui.add_dropdown(
+            "Shade by", SHADINGS, initial_value=SHADINGS[0],
+            hint="The feasible area's colour: the tension margin, or the lowest natural "
+            "frequency of the sway (where pictures wait longest after a stop)",
+        )  # fmt: skip
+        self.shading.on_update(_from_client(lambda c: actions.set_shading(c, self.shading.value)))
         self.waypoint_table = gui.add_markdown("")
         with gui.add_folder("Selected waypoint"):
             self.selected = gui.add_dropdown("Waypoint", (NO_WAYPOINT,))

@@ -320,9 +320,11 @@ class WallView:
                 anchor=placement,  # type: ignore[arg-type]
             )
 
-    def show_workspace(self, workspace: WorkspaceMap) -> float:
-        """Shade the feasible area; returns the top of the colour scale (N) for the legend."""
-        rgba, top_n = workspace_rgba(workspace)
+    def show_workspace(self, workspace: WorkspaceMap, rgba: Any = None) -> float:
+        """Shade the feasible area by tension margin, or with ``rgba`` (an image of the map
+        from app/scene/wall_geometry.py); returns the margin scale's top (N)."""
+        margin_rgba, top_n = workspace_rgba(workspace)
+        rgba = margin_rgba if rgba is None else rgba
         w, h = self.robot.frame_width_mm, self.robot.frame_height_mm
         with self._lock:
             if self._workspace is not None:

@@ -118,3 +118,22 @@ def workspace_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float]:
     rgba[..., 3] = 150
     rgba[~feasible] = INFEASIBLE_RGBA
     return rgba[::-1].copy(), top  # rows of the map go up in y; an image's go down
+
+
+def mode_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float, float]:
+    """The workspace map shaded by its lowest natural frequency (``lowest_mode_hz``), as an
+    image (ny, nx, 4), top row first, and the colour scale's bottom and top, Hz.
+
+    The soft places (where the platform sways slowest and longest after a stop) are at the
+    dark end of the same scale as the tension margin; bottom and top are the feasible cells'
+    5th and 95th percentiles, so one very stiff corner does not flatten the rest.
+    """
+    hz = workspace.lowest_mode_hz
+    feasible = workspace.feasible & np.isfinite(hz)
+    low, high = np.percentile(hz[feasible], [5, 95]) if feasible.any() else (0.0, 1.0)
+    low, high = float(low), max(float(high), float(low) + 0.1)
+    rgba = np.empty((*hz.shape, 4), dtype=np.uint8)
+    rgba[..., :3] = margin_colors((hz - low) / (high - low))
+    rgba[..., 3] = 150
+    rgba[~feasible] = INFEASIBLE_RGBA
+    return rgba[::-1].copy(), low, high

@@ -104,7 +104,8 @@ def polyline_segments(points_mm: Array) -> Array:
 
 
 def workspace_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float]:
-    """The workspace map as an image (ny, nx, 4), top row first, and the colour scale's top, N.
+    """The workspace map as an image (ny, nx, 4), bottom row first (as viser draws it), and
+    the colour scale's top, N.
 
     Feasible cells are coloured by their tension margin (0 N at the bottom of the scale,
     the map's 95th percentile at the top); the others are a faint red.
@@ -117,12 +118,15 @@ def workspace_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float]:
     rgba[..., :3] = margin_colors(margin / top)
     rgba[..., 3] = 150
     rgba[~feasible] = INFEASIBLE_RGBA
-    return rgba[::-1].copy(), top  # rows of the map go up in y; an image's go down
+    # Rows in the map's order (first row: smallest y). viser's image plane puts an image's
+    # first row at its -y edge, the bottom of the wall: flipped here, the map was drawn
+    # upside down (a high-margin band at the bottom; clicks refused where it looked fine).
+    return rgba, top
 
 
 def mode_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float, float]:
     """The workspace map shaded by its lowest natural frequency (``lowest_mode_hz``), as an
-    image (ny, nx, 4), top row first, and the colour scale's bottom and top, Hz.
+    image (ny, nx, 4), bottom row first, and the colour scale's bottom and top, Hz.
 
     The soft places (where the platform sways slowest and longest after a stop) are at the
     dark end of the same scale as the tension margin; bottom and top are the feasible cells'
@@ -136,4 +140,4 @@ def mode_rgba(workspace: WorkspaceMap) -> tuple[NDArray[np.uint8], float, float]
     rgba[..., :3] = margin_colors((hz - low) / (high - low))
     rgba[..., 3] = 150
     rgba[~feasible] = INFEASIBLE_RGBA
-    return rgba[::-1].copy(), low, high
+    return rgba, low, high  # rows as the map's (see workspace_rgba)

@@ -96,10 +96,9 @@ def test_the_overlay_colours_feasible_cells_and_marks_the_rest(robot: RobotConfi
     rgba, top = workspace_rgba(ws)
     assert rgba.shape == (ws.y_mm.size, ws.x_mm.size, 4)
     assert top > 0
-    # The image's first row is the top of the wall (largest y).
-    flipped = rgba[::-1]
-    assert (flipped[~ws.feasible] == INFEASIBLE_RGBA).all()
-    assert (flipped[ws.feasible][:, 3] == 150).all()
+    # Rows as the map's: viser draws an image's first row at the bottom of the wall.
+    assert (rgba[~ws.feasible] == INFEASIBLE_RGBA).all()
+    assert (rgba[ws.feasible][:, 3] == 150).all()
     assert "0 N" in margin_legend_html(top, 74.0)
 
 

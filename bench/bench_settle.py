@@ -11,22 +11,25 @@ twice on the simulated drive with the platform swaying (``SimulatorConfig(sway=T
 
 - ungated: the plan as planned, a picture taken at each arrival; its blur is the path
   of the simulator's TRUE pose over that exposure, in pixels;
-- gated: at each stop the drive holds while ``app.runs.settle_gate.settle_gate`` on the
-  string pots' last (half the lowest period + one exposure) says the platform is moving,
-  checking every 5 ms; the picture starts when it says sharp, and the platform leaves
-  when both the dwell and the picture are done. Its blur is again from the TRUE pose.
+- gated: the console's own path. The plan is dispatched (app/runs/dispatcher.py, simulated
+  clock, a real SQLite run store) with the camera (app/runs/captures.py): at each arrival a
+  settle watch (app/runs/settle_watch.py) runs the settle gate on the string pots' history
+  and opens the exposure at the first still cycle, or at the dwell's last exposure,
+  flagged not settled. settle_s, the flag and the picture's blur (from the TRUE pose over
+  the exposure, as the camera renders it) are read back from the run's report.
 
 Columns: plan s (the plan's duration); settle s per stop, predicted by the plan
-(``cdpr_core.settle``) and simulated (arrival to the gated picture); blurred ungated
-(pictures over max_blur_px at arrival, and the worst); blurred gated; last sharp s, the
-time from the mission's start to the end of the last stop's sharp picture, predicted and
-simulated with gating.
+(``cdpr_core.settle``) and simulated (arrival to the gated picture, the report's
+settle_s); blurred ungated (pictures over max_blur_px at arrival, and the worst); blurred
+gated (and not settled by the dwell's end); last sharp s, the time from the mission's start
+to the end of the last stop's sharp picture, predicted and simulated with gating.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,14 +38,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from app.camera import WallScene  # noqa: E402
+from app.camera.worker import RenderWorker  # noqa: E402
 from app.drive import SimulatedDrive, SimulatorConfig  # noqa: E402
-from app.runs.settle_gate import settle_gate, window_blur_px  # noqa: E402
-from cdpr_core import Mission, Plan, PlanningError, RobotConfig, plan_mission  # noqa: E402
+from app.runs import Dispatcher, RunStore  # noqa: E402
+from app.runs.captures import CaptureJobs  # noqa: E402
+from app.runs.settle_gate import window_blur_px  # noqa: E402
+from cdpr_core import Mission, Plan, PlanningError, Plant, RobotConfig, plan_mission  # noqa: E402
 from cdpr_core.settle import predict_settle  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-GATE_STEP_CYCLES = 5
-SETTLE_TIMEOUT_S = 15.0
 PROFILES: dict[str, dict[str, object]] = {
     "equal_thirds": {"kind": "equal_thirds", "v_max_mm_s": 200, "a_max_mm_s2": 200},
     "trapezoid": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 200},
@@ -74,6 +79,7 @@ class Run:
     blur_at_arrival_px: list[float]
     capture_blur_px: list[float]
     last_sharp_s: float
+    unsettled: int = 0
 
 
 def _ready(
@@ -111,23 +117,12 @@ class Recorder:
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.concatenate(self.t), np.concatenate(self.pots), np.concatenate(self.true)
 
-    def recent(self, samples: int) -> tuple[np.ndarray, np.ndarray]:
-        t, pots = [], []
-        got = 0
-        for ti, pi in zip(reversed(self.t), reversed(self.pots), strict=True):
-            t.append(ti)
-            pots.append(pi)
-            got += ti.size
-            if got >= samples:
-                break
-        return np.concatenate(t[::-1])[-samples:], np.concatenate(pots[::-1])[-samples:]
 
-
-def simulate(robot: RobotConfig, plan: Plan, gated: bool, config: SimulatorConfig) -> Run:
+def simulate(robot: RobotConfig, plan: Plan, config: SimulatorConfig) -> Run:
+    """Ungated: the plan as planned, a picture at each arrival (its blur from the true pose)."""
     drive, here = _ready(robot, plan, config)
-    camera, rate = here.camera, plan.control_rate_hz
+    camera = here.camera
     rec = Recorder(drive)
-    prediction = predict_settle(plan)
     setpoints = plan.setpoints_mm
     rec.stream_and_run(setpoints[:1])
     settle, captures, captures_at = [], [], []
@@ -140,22 +135,8 @@ def simulate(robot: RobotConfig, plan: Plan, gated: bool, config: SimulatorConfi
         departure = int(plan.departure_sample[k + 1])
         dwell_cycles = departure - segment.last_sample
         hold = setpoints[segment.last_sample][None, :]
-        if gated:
-            period_s = 1 / prediction.frequency_hz[k, 0]
-            history = int(math.ceil((period_s / 2 + camera.exposure_s) * rate)) + 1
-            waited = 0
-            while waited < SETTLE_TIMEOUT_S * rate:
-                t_hist, pots_hist = rec.recent(history)
-                if settle_gate(t_hist, pots_hist, camera).sharp:
-                    break
-                rec.stream_and_run(np.repeat(hold, GATE_STEP_CYCLES, 0))
-                waited += GATE_STEP_CYCLES
-            capture_s = float(rec.t[-1][-1])
-            exposure_cycles = int(math.ceil(camera.exposure_s * rate))
-            remaining = max(dwell_cycles - waited, exposure_cycles)
-        else:
-            capture_s = arrival_s
-            remaining = dwell_cycles
+        capture_s = arrival_s
+        remaining = dwell_cycles
         if remaining > 0:
             rec.stream_and_run(np.repeat(hold, remaining, 0))
         settle.append(capture_s - arrival_s)
@@ -171,6 +152,34 @@ def simulate(robot: RobotConfig, plan: Plan, gated: bool, config: SimulatorConfi
     return Run(settle, at_arrival, captures, last_sharp)
 
 
+def dispatched(robot: RobotConfig, plan: Plan, worker: RenderWorker, scene: WallScene) -> Run:
+    """Gated: the plan run by the dispatcher with the camera, as the console runs it."""
+    drive, here = _ready(robot, plan, SWAY)
+    with tempfile.TemporaryDirectory() as tmp:
+        store = RunStore(Path(tmp) / "runs.sqlite3")
+        cameras = CaptureJobs(store, scene, worker, Path(tmp))
+        dispatcher = Dispatcher(drive, store, here, clock="simulated", cameras=cameras)
+        try:
+            run_id = dispatcher.dispatch(plan).run_id
+            while dispatcher.current_run() is not None:
+                dispatcher.tick()
+            cameras.wait_idle(120)
+            report = dispatcher.report(run_id)
+        finally:
+            dispatcher.stop()
+            cameras.close(stop_worker=False)
+            store.close()
+    if report["run"]["state"] != "completed":
+        raise DriveFaultedError(str(report["run"]["reason"]).removeprefix("drive fault "))
+    defects = report["defects"]
+    settle = [float(d["settle_s"]) for d in defects]
+    blur = [float(d["capture"]["blur_px"]) for d in defects]
+    unsettled = sum(d["settled"] is False for d in defects)
+    last = defects[-1]
+    last_sharp = float(last["t_s"]) + float(last["settle_s"]) + here.camera.exposure_s
+    return Run(settle, [], blur, last_sharp, unsettled)
+
+
 def main() -> None:
     robots = [
         ("default (steel, 5 ms, 0.141 mm/px)", "robot.json", (0.0, 0.0)),
@@ -178,9 +187,13 @@ def main() -> None:
     ]
     started = time.perf_counter()
     worst_error = []
+    scene = WallScene.load(
+        Plant.load(ROOT / "missions" / "plant.json"), ROOT / "missions" / "wall_defects.json"
+    )
     for title, file, offset in robots:
         robot = RobotConfig.load(ROOT / "missions" / file)
         limit = robot.camera.max_blur_px
+        worker = RenderWorker(scene, robot.camera, Path(tempfile.mkdtemp()))
         print(f"\n### {title}\n")
         header = (
             "| profile | shaping | plan s | settle s per stop, predicted | settle s per stop, "
@@ -204,8 +217,8 @@ def main() -> None:
                 prediction = predict_settle(plan)
                 freqs = prediction.frequency_hz[:, 0]
                 try:
-                    ungated = simulate(robot, plan, False, SWAY)
-                    gated = simulate(robot, plan, True, SWAY)
+                    ungated = simulate(robot, plan, SWAY)
+                    gated = dispatched(robot, plan, worker, scene)
                 except DriveFaultedError as exc:
                     words = str(exc).split(":")[0]
                     rows.append(
@@ -227,7 +240,8 @@ def main() -> None:
                     + " | "
                     + " ".join(f"{v:.2f}" for v in gated.settle_s)
                     + f" | {blurred} of 5 ({max(ungated.blur_at_arrival_px):.2f}) | "
-                    f"{blurred_gated} of 5 | {last_pred:.2f} / {gated.last_sharp_s:.2f} |"
+                    f"{blurred_gated} of 5, {gated.unsettled} not settled | "
+                    f"{last_pred:.2f} / {gated.last_sharp_s:.2f} |"
                 )
         modes_hz = " ".join(f"{f:.1f}" for f in freqs) if freqs is not None else "?"
         print(f"max_blur_px {limit:g}; lowest mode at the five stops {modes_hz} Hz\n")
@@ -235,6 +249,7 @@ def main() -> None:
         print("|" + "---|" * 8)
         for row in rows:
             print(row)
+        worker.close()
     print("\nPredicted vs simulated settle where either is over 0.1 s:")
     for error, name, shaping, p, s in sorted(worst_error, reverse=True)[:8]:
         print(f"  {name} {shaping or '-'}: predicted {p:.2f} s, simulated {s:.2f} s, {error:.0%}")

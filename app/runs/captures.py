@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import queue
 import threading
 from collections.abc import Callable
@@ -108,6 +109,10 @@ class CaptureJobs:
     ) -> None:
         """``sensor_step_mm``: the string pots' resolution or noise, mm; too coarse for the
         camera's blur limit, the settle watch waits the plan's predicted settle instead."""
+        if not (math.isfinite(sensor_step_mm) and sensor_step_mm >= 0):
+            raise ValueError(
+                f"sensor_step_mm must be a finite number >= 0 mm, got {sensor_step_mm}"
+            )
         self.store = store
         self.scene = scene
         # Where the frame stands now (app/plant): a station move moves what the camera sees.

@@ -51,3 +51,19 @@ def test_a_long_mission_is_not_compared_and_says_why(client: TestClient) -> None
     fastest = r.json()["summary"]["fastest_to_sharp"]
     assert fastest["compared"] is False
     assert "14 waypoints" in fastest["why"] and "--settle" in fastest["why"]
+
+
+def test_shaping_bad_input_is_refused_naming_the_field(client: TestClient) -> None:
+    unknown = {**TWO_STOPS, "profile": {**TWO_STOPS["profile"], "shaping": "zvdd"}}
+    r = client.post("/api/v1/plans", json={"mission": unknown}, headers=OPERATOR)
+    assert r.status_code == 422
+    assert "shaping" in r.text
+    # The top edge: singular statics, no sway mode to tune a shaper to.
+    top = {
+        **TWO_STOPS,
+        "waypoints": [{"x_mm": 1000, "y_mm": 1000}, {"x_mm": 1000, "y_mm": 1500}],
+        "profile": {**TWO_STOPS["profile"], "shaping": "zv"},
+    }
+    r = client.post("/api/v1/plans", json={"mission": top}, headers=OPERATOR)
+    assert r.status_code == 422, r.json()
+    assert "no vibration mode to tune a shaper to" in r.text and "profile.shaping" in r.text

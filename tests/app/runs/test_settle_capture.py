@@ -150,3 +150,11 @@ def test_a_rigid_platform_is_photographed_once_the_gate_has_its_history(
     assert defect["capture"]["sharp"]
     # 60 ms after arrival the servo is still closing the last hundredths of a millimetre
     np.testing.assert_allclose(defect["capture"]["pose_mm"], [1300, 900], atol=0.05)
+
+
+@pytest.mark.parametrize("step_mm", [-0.1, float("nan"), float("inf")])
+def test_a_bad_sensor_step_is_refused_in_words(
+    store: RunStore, scene: WallScene, compliant: RobotConfig, tmp_path: Path, step_mm: float
+) -> None:
+    with pytest.raises(ValueError, match="sensor_step_mm must be a finite number >= 0 mm"):
+        CaptureJobs(store, scene, None, tmp_path, sensor_step_mm=step_mm)  # type: ignore[arg-type]

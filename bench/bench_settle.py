@@ -158,7 +158,7 @@ def dispatched(robot: RobotConfig, plan: Plan, worker: RenderWorker, scene: Wall
     with tempfile.TemporaryDirectory() as tmp:
         store = RunStore(Path(tmp) / "runs.sqlite3")
         cameras = CaptureJobs(store, scene, worker, Path(tmp))
-        dispatcher = Dispatcher(drive, store, here, clock="simulated", cameras=cameras)
+        dispatcher = Dispatcher(drive, store, robot, clock="simulated", cameras=cameras)
         try:
             run_id = dispatcher.dispatch(plan).run_id
             while dispatcher.current_run() is not None:
@@ -186,7 +186,8 @@ def main() -> None:
         ("compliant (polyester, 20 ms, 0.047 mm/px)", "robot_compliant.json", (500.0, 250.0)),
     ]
     started = time.perf_counter()
-    worst_error = []
+    worst_error: list[tuple[float, str, str | None, float, float, float]] = []
+    floor_error: list[tuple[float, str, str | None, float, float, float]] = []
     scene = WallScene.load(
         Plant.load(ROOT / "missions" / "plant.json"), ROOT / "missions" / "wall_defects.json"
     )
@@ -220,7 +221,7 @@ def main() -> None:
                     ungated = simulate(robot, plan, SWAY)
                     gated = dispatched(robot, plan, worker, scene)
                 except DriveFaultedError as exc:
-                    words = str(exc).split(":")[0]
+                    words = str(exc).split(" (setpoint")[0].split(": the ")[0]
                     rows.append(
                         f"| {name} | {shaping or '-'} | {plan.duration_s:.2f} | "
                         + " ".join(f"{v:.2f}" for v in prediction.settle_s)
@@ -230,9 +231,14 @@ def main() -> None:
                 blurred = sum(b > limit for b in ungated.blur_at_arrival_px)
                 blurred_gated = sum(b > limit for b in gated.capture_blur_px)
                 predicted = prediction.settle_s
-                for p, s in zip(predicted, gated.settle_s, strict=True):
-                    if max(p, s) > 0.1:
-                        worst_error.append((abs(p - s) / s if s else math.inf, name, shaping, p, s))
+                # The gate waits at least its own history (half the stop's lowest period and
+                # one exposure: app/runs/settle_watch.py), so the console's expected settle
+                # is the larger of the plan's prediction and that floor.
+                floor = 0.5 / prediction.frequency_hz[:, 0] + robot.camera.exposure_s
+                for p, f, s in zip(predicted, floor, gated.settle_s, strict=True):
+                    expected = max(p, f)
+                    group = floor_error if p <= f else worst_error
+                    group.append((abs(expected - s) / s, name, shaping, p, expected, s))
                 last_pred = prediction.time_to_last_sharp_s or math.nan
                 rows.append(
                     f"| {name} | {shaping or '-'} | {plan.duration_s:.2f} | "
@@ -250,11 +256,21 @@ def main() -> None:
         for row in rows:
             print(row)
         worker.close()
-    print("\nPredicted vs simulated settle where either is over 0.1 s:")
-    for error, name, shaping, p, s in sorted(worst_error, reverse=True)[:8]:
+    print("\nPredicted vs simulated settle, stops where the plan predicts a wait beyond the")
+    print("gate's own history:")
+    for error, name, shaping, p, _, s in sorted(worst_error, key=lambda e: -e[0]):
         print(f"  {name} {shaping or '-'}: predicted {p:.2f} s, simulated {s:.2f} s, {error:.0%}")
-    within = sum(e <= 0.2 for e, *_ in worst_error)
+    within = sum(e[0] <= 0.2 for e in worst_error)
     print(f"  within 20 %: {within} of {len(worst_error)}")
+    worst = max(floor_error, default=None, key=lambda e: e[0])
+    within = sum(e[0] <= 0.2 for e in floor_error)
+    print(f"The other {len(floor_error)} stops (prediction under the gate's history): the gate's")
+    print(f"history as the expected settle, within 20 % at {within} of {len(floor_error)}", end="")
+    if worst is not None:
+        _, name, shaping, _, f, s = worst
+        print(f"; worst {name} {shaping or '-'}: {f:.3f} s expected, {s:.3f} s simulated")
+    else:
+        print()
     print(f"\n({time.perf_counter() - started:.0f} s)")
 
 

@@ -63,10 +63,12 @@ def _faulted_mid_way(console: Console) -> str:
         run_id: str = console.api("POST", "/api/v1/runs", {"plan_id": plan["plan_id"]})["run_id"]
 
         def captured(run_id: str = run_id) -> bool:
-            events = console.api("GET", f"/api/v1/runs/{run_id}/events")["events"]
-            return any(e["kind"] == "capture" for e in events)
+            # The picture, not the arrival's event: the shutter opens once the platform is
+            # still (its row has settle_s then), a fault before it leaves no picture.
+            captures = console.api("GET", f"/api/v1/runs/{run_id}/captures")["captures"]
+            return any(c["settle_s"] is not None for c in captures)
 
-        wait_for("the first capture", captured)
+        wait_for("the first picture", captured)
         console.api("POST", "/api/v1/drive/sim/faults", {"kind": "slack_cable"})
 
         def ended(run_id: str = run_id) -> str | None:

@@ -18,7 +18,8 @@ def build_report(
     telemetry: list[dict[str, Any]],
     pictures: dict[int, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Per defect (a waypoint with a dwell): target, reached position, error, capture time;
+    """Per defect (a waypoint with a dwell): target, reached position, error, arrival time
+    (``t_s``, ``captured_at``), ``settle_s`` from arrival to the picture and ``settled``;
     a defect the run never reached is listed as missed. ``capture``: the camera's picture
     there (app/runs/captures.py: url, sharp, blur_px, sharpness, image_present, ...), or
     None when the camera took none (off, or the run never got there)."""
@@ -40,10 +41,20 @@ def build_report(
             "t_s": None,
             "capture": (pictures or {}).get(defect["waypoint"]),
         }
+        # Arrival to the picture (app/runs/settle_watch.py); None without a camera.
+        entry["settle_s"] = (entry["capture"] or {}).get("settle_s")
+        entry["settled"] = (entry["capture"] or {}).get("settled")
         if event is not None:
             data = event["data"]
+            # The event is the arrival; with the camera on, a picture that failed (the run
+            # ended while the platform settled) captured nothing.
+            failed = (entry["capture"] or {}).get("state") == "failed"
             entry.update(
-                status="captured" if data["measured_mm"] is not None else "no position",
+                status="no picture"
+                if failed
+                else "captured"
+                if data["measured_mm"] is not None
+                else "no position",
                 reached_mm=data["measured_mm"],
                 error_mm=data["error_mm"],
                 captured_at=event["at"],

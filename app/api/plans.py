@@ -40,6 +40,7 @@ def plan_out(plan: Plan, route: dict[str, Any] | None = None) -> PlanOut:
 @router.post(
     "",
     response_model=PlanOut,
+    response_model_exclude_unset=True,  # a route sends only the keys of its method
     status_code=status.HTTP_201_CREATED,
     summary="Plan and check a mission; 422 lists every violation when it is infeasible",
     responses=ERRORS,
@@ -75,7 +76,11 @@ def plan_progress(services: ServicesDep, _: Viewer) -> dict[str, Any]:
 
 
 @router.get(
-    "/{plan_id}", response_model=PlanOut, summary="A plan held by the console", responses=ERRORS
+    "/{plan_id}",
+    response_model=PlanOut,
+    response_model_exclude_unset=True,
+    summary="A plan held by the console",
+    responses=ERRORS,
 )
 def get_plan(plan_id: PlanIdPath, services: ServicesDep, _: Viewer) -> PlanOut:
     return plan_out(services.plans.get(plan_id), services.plans.route_of(plan_id))

@@ -8,6 +8,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
+from app.api.wire.plans import PlanRoute, PlanSummary
 from app.drive import FaultKind
 from app.findings.vocabulary import WORK_ORDER_MAX, WORK_ORDER_PATTERN, work_order_text
 from app.missions.store import MISSION_NAME_MAX, MISSION_NAME_PATTERN
@@ -203,7 +204,7 @@ class PlanOut(BaseModel):
     duration_s: float = Field(description="Total time including dwell, s")
     n_samples: int = Field(description="Samples, one per control cycle")
     control_rate_hz: float = Field(description="Drive control rate, Hz")
-    summary: dict[str, Any] = Field(
+    summary: PlanSummary = Field(
         description="Peaks and margins: peak_cable_speed_mm_s, peak_cable_accel_mm_s2, "
         "tension_min_n, tension_max_n, lowest_tension_margin_n, path_length_mm, ..."
     )
@@ -217,7 +218,7 @@ class PlanOut(BaseModel):
     time_saved_s: float | None = Field(
         None, description="From POST: the given order's time less this plan's, s"
     )
-    route: dict[str, Any] | None = Field(
+    route: PlanRoute | None = Field(
         None,
         description="From POST: how the order was found: method ('as_given', 'exact', "
         "'local search'), given_time_s, time_s, lower_bound_s, gap_fraction, ...",

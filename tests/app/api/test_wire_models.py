@@ -11,6 +11,7 @@ from typing import Any
 from fastapi.testclient import TestClient
 from pydantic import BaseModel
 
+from app.api.schemas import PlanOut
 from app.api.wire.runs import CaptureList, ReportDefect, RunEvents, RunReport, TelemetryPage
 from app.api.wire.system import ActionPage
 from app.services import Services
@@ -107,3 +108,30 @@ def test_a_real_runs_answers_are_listed_whole_and_sent_as_given(client: TestClie
 
     robot = client.get("/api/v1/robot", headers=OPERATOR).json()
     assert _same_json(robot, services.robot.model_dump())
+
+
+def test_a_plans_summary_and_route_are_listed_whole_and_sent_as_given(
+    client: TestClient,
+) -> None:
+    services: Services = client.app.state.services  # type: ignore[attr-defined]
+    three = {
+        **MISSION,
+        "waypoints": [
+            *MISSION["waypoints"],  # type: ignore[list-item]
+            {"tube": 76, "elevation_mm": 32300, "dwell_s": 1, "label": "pit"},
+        ],
+    }
+    for order in ("as_given", "fastest"):
+        asked = {"mission": three, "order": order}
+        made = client.post("/api/v1/plans", json=asked, headers=OPERATOR)
+        assert made.status_code == 201, made.text
+        plan_id = made.json()["plan_id"]
+        read = client.get(f"/api/v1/plans/{plan_id}", headers=OPERATOR).json()
+        for served in (made.json(), read):
+            model = PlanOut.model_validate(served)
+            assert _unlisted(model) == [], order
+            given = services.plans.get(plan_id).summary()
+            given.pop("segments")
+            assert _same_json(served["summary"], given)
+            assert _same_json(served["route"], services.plans.route_of(plan_id))
+        assert made.json()["route"]["method"] == ("as_given" if order == "as_given" else "exact")

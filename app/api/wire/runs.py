@@ -100,7 +100,7 @@ class ReportDefect(WireOut):
     across_mm: float | None = None
     elevation_mm: float | None = None
     dwell_s: float
-    status: Literal["missed", "captured", "no position"]
+    status: Literal["missed", "captured", "no position", "no picture"]
     reached_mm: list[float] | None = Field(description="Measured x, y at the capture, mm")
     error_mm: float | None
     captured_at: str | None = Field(description="ISO 8601 UTC")
@@ -110,6 +110,12 @@ class ReportDefect(WireOut):
     previous_finding: dict[str, Any] | None = None
     captured_in_run: str | None = Field(
         None, description="The run that captured it: this one or a continuation"
+    )
+    settle_s: float | None = Field(
+        None, description="Arrival to the picture, s (None without a camera picture)"
+    )
+    settled: bool | None = Field(
+        None, description="Whether the platform was still when the picture was taken"
     )
 
 

@@ -818,7 +818,7 @@ class Dispatcher:
         self._record(
             run,
             "capture",
-            f"capture at {defect['label']}: {words}",
+            f"capture at {defect['label']}: arrived, {words}; the picture once still",
             {
                 "waypoint": defect["waypoint"],
                 "label": defect["label"],

@@ -92,6 +92,7 @@ class SettleWatch:
         if not new.any():
             return None
         t, p = trace.t_s[new], trace.position_mm[new]
+        self._keep_recent(self.last_t_s)
         self.last_t_s = float(t[-1])
         if not np.isfinite(p).all():
             self.use_model = True  # a sensor without a pose: it cannot judge the sway
@@ -107,6 +108,16 @@ class SettleWatch:
         if self.last_t_s < self.timeout_s - half_cycle_s:
             return None
         return self._open(self.timeout_s, False, "string pots", self._still_moving(t_all, p_all))
+
+    def _keep_recent(self, judged_to_s: float) -> None:
+        """Drop history no later verdict can need: every time up to ``judged_to_s`` was
+        judged already, and a verdict looks back ``history_s`` (plus a window's length for
+        its first exposure). Bounds the work per sync over a long dwell in the realtime loop."""
+        if not self.t_parts:
+            return
+        t_all, p_all = np.concatenate(self.t_parts), np.concatenate(self.p_parts)
+        keep = t_all >= judged_to_s - self.history_s - 2 * self.camera.exposure_s
+        self.t_parts, self.p_parts = [t_all[keep]], [p_all[keep]]
 
     def _by_model(self) -> Opening | None:
         predicted = self.defect.get("predicted_settle_s")

@@ -180,6 +180,30 @@ def dispatched(robot: RobotConfig, plan: Plan, worker: RenderWorker, scene: Wall
     return Run(settle, [], blur, last_sharp, unsettled)
 
 
+def watch_cost_ms() -> tuple[float, float]:
+    """Median and worst time of one settle-watch verdict on a 200-cycle sync (the realtime
+    loop's share), over a 30 s dwell at 1 kHz where the platform never stills."""
+    from dataclasses import replace
+
+    from app.runs.settle_watch import SettleWatch
+
+    robot = RobotConfig.load(ROOT / "missions" / "robot.json")
+    plan = plan_mission(paper_mission((0.0, 0.0), PROFILES["trapezoid"]), robot)
+    drive, _ = _ready(robot, plan, SWAY)
+    defect = {"waypoint": 1, "label": "x", "dwell_s": 30.0, "lowest_mode_hz": 8.5}
+    first = drive.sync(200)
+    watch = SettleWatch("bench", defect, robot.camera, float(first.t_s[0]), use_model=False)
+    times = []
+    for _ in range(150):
+        trace = drive.sync(200)
+        sway = np.sin(2 * np.pi * 8.5 * trace.t_s)[:, None] * np.array([[0.0, 1.0]])
+        trace = replace(trace, position_mm=trace.position_mm + sway)
+        t0 = time.perf_counter()
+        watch.feed(trace)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)) * 1000, float(np.max(times)) * 1000
+
+
 def main() -> None:
     robots = [
         ("default (steel, 5 ms, 0.141 mm/px)", "robot.json", (0.0, 0.0)),
@@ -271,6 +295,11 @@ def main() -> None:
         print(f"; worst {name} {shaping or '-'}: {f:.3f} s expected, {s:.3f} s simulated")
     else:
         print()
+    median_ms, worst_ms = watch_cost_ms()
+    print(
+        f"\nSettle watch, one verdict per 200-cycle sync over a 30 s unsettled dwell: "
+        f"median {median_ms:.2f} ms, worst {worst_ms:.2f} ms"
+    )
     print(f"\n({time.perf_counter() - started:.0f} s)")
 
 

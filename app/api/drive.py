@@ -32,7 +32,6 @@ def _answer(services: Services) -> DriveOut:
     "/estop",
     status_code=status.HTTP_202_ACCEPTED,
     summary="Emergency stop: accepted in every state, from any authenticated client",
-    operation_id="emergency_stop",
     responses=ERRORS,
 )
 def emergency_stop(services: ServicesDep, who: ViewerWho) -> EstopAccepted:
@@ -45,7 +44,6 @@ def emergency_stop(services: ServicesDep, who: ViewerWho) -> EstopAccepted:
 @router.get(
     "/drive",
     summary="Drive state, position, cable lengths, tensions, and which drive it is",
-    operation_id="get_drive",
     responses=ERRORS,
 )
 def get_drive(services: ServicesDep, _: Viewer) -> DriveOut:
@@ -56,7 +54,7 @@ def get_drive(services: ServicesDep, _: Viewer) -> DriveOut:
 # and serialises every command with a dispatch and with its loop.
 @router.post("/drive/enable",
              summary="Power the winches (switch on, enable operation); refused during a run",
-             operation_id="enable_drive", responses=ERRORS)  # fmt: skip
+             responses=ERRORS)  # fmt: skip
 def enable_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
     services.dispatcher.enable()
     services.findings.store.record_action(who.name, "drive.enable", "drive")
@@ -65,7 +63,7 @@ def enable_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
 
 @router.post("/drive/disable",
              summary="Remove power (brakes hold); during a run, abort it and disable at rest",
-             operation_id="disable_drive", responses=ERRORS)  # fmt: skip
+             responses=ERRORS)  # fmt: skip
 def disable_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
     services.dispatcher.disable()
     services.findings.store.record_action(who.name, "drive.disable", "drive")
@@ -74,7 +72,7 @@ def disable_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
 
 @router.post("/drive/home",
              summary="Set the measured lengths to the home pose's; refused during a run",
-             operation_id="home_drive", responses=ERRORS)  # fmt: skip
+             responses=ERRORS)  # fmt: skip
 def home_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
     services.dispatcher.home()
     services.findings.store.record_action(who.name, "drive.home", "drive")
@@ -83,7 +81,7 @@ def home_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
 
 @router.post("/drive/reset",
              summary="Acknowledge a latched emergency stop, or reset a fault (then enable)",
-             operation_id="reset_drive", responses=ERRORS)  # fmt: skip
+             responses=ERRORS)  # fmt: skip
 def reset_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
     services.dispatcher.fault_reset()
     services.findings.store.record_action(who.name, "drive.reset", "drive")
@@ -93,7 +91,7 @@ def reset_drive(services: ServicesDep, who: OperatorWho) -> DriveOut:
 @router.post("/drive/sim/faults",
              summary="Inject a fault into the simulator (the simulated drive or the CANopen "
                      "drive twin); 409 on a drive that has no simulator behind it",
-             operation_id="inject_drive_fault", responses=ERRORS)  # fmt: skip
+             responses=ERRORS)  # fmt: skip
 def inject_drive_fault(body: FaultIn, services: ServicesDep, who: OperatorWho) -> DriveOut:
     drive: Drive = services.drive
     injector = drive.fault_injector

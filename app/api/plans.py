@@ -10,11 +10,12 @@ from starlette.concurrency import run_in_threadpool
 from app.api.deps import Operator, ServicesDep, Viewer
 from app.api.locations import location_of
 from app.api.schemas import PlanOut, PlanRequest, Problem, SamplesOut, SegmentOut
+from app.api.wire.plans import FastestToSharp
 from app.api.wire.system import PlanProgress
 from app.errors import InvalidFieldError
 from app.missions.store import MissionNameError
 from app.plans.service import decimated_samples, samples_csv
-from app.plans.settle_choice import fastest_for
+from app.plans.settle_choice import fastest_for_async
 from cdpr_core import Plan
 
 router = APIRouter(prefix="/plans", tags=["plans"])
@@ -25,7 +26,6 @@ PlanIdPath = Annotated[str, Path(max_length=64, description="plan_id from POST /
 def plan_out(plan: Plan, route: dict[str, Any] | None = None) -> PlanOut:
     summary = plan.summary()
     segments = summary.pop("segments")
-    summary["fastest_to_sharp"] = fastest_for(plan)  # app/plans/settle_choice.py
     return PlanOut(
         plan_id=plan.plan_id,
         mission_name=plan.mission.name,
@@ -91,6 +91,21 @@ def plan_progress(services: ServicesDep, _: Viewer) -> dict[str, Any]:
 )
 def get_plan(plan_id: PlanIdPath, services: ServicesDep, _: Viewer) -> PlanOut:
     return plan_out(services.plans.get(plan_id), services.plans.route_of(plan_id))
+
+
+@router.get(
+    "/{plan_id}/fastest-to-sharp",
+    response_model=FastestToSharp,
+    response_model_exclude_unset=True,
+    summary="Which profile kind and shaping reach this plan's last sharp picture first "
+    "(a dozen plans in a worker, kept per plan; missions over 12 waypoints say why not)",
+    responses=ERRORS,
+)
+async def get_fastest_to_sharp(
+    plan_id: PlanIdPath, services: ServicesDep, _: Viewer
+) -> dict[str, Any]:
+    plan = services.plans.get(plan_id)
+    return await fastest_for_async(plan, services.plans.workers)
 
 
 @router.get(

@@ -33,6 +33,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
 from pathlib import Path
@@ -45,6 +46,7 @@ from app.plans.handover import HandoverError, read_plan, result_folder, write_pl
 from app.plans.ordering import Progress, order_fastest, throttled
 from cdpr_core import Mission, Plan, PlanningError, Plant, RobotConfig, plan_mission
 from cdpr_core.allocator import tune_allocator
+from cdpr_core.settle_options import fastest_to_sharp
 from cdpr_core.targets import resolve_waypoints
 
 _PARENT_POLL_S = 0.5
@@ -101,6 +103,15 @@ def serve_requests(conn: Connection, answer: Callable[[Any, Send], tuple[str, An
             conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
 
 
+@dataclass(frozen=True)
+class CompareRequest:
+    """Which profile kind and shaping reach ``mission``'s last sharp picture first
+    (cdpr_core/settle_options.py: a dozen plans, 0.05..0.2 s), beside ``this_plan_s``."""
+
+    mission: Mission
+    this_plan_s: float | None
+
+
 def _serve(conn: Connection, robot: RobotConfig) -> None:
     """The planning worker: (result path, mission, max_samples, hold_s, closed, plant) in,
     ("progress", fraction) while a fastest order is sought, then a short reply out.
@@ -109,8 +120,11 @@ def _serve(conn: Connection, robot: RobotConfig) -> None:
     start_worker()
 
     def answer(
-        request: tuple[str, Mission, int | None, float, bool | None, Plant | None], send: Send
+        request: tuple[str, Mission, int | None, float, bool | None, Plant | None] | CompareRequest,
+        send: Send,
     ) -> Any:
+        if isinstance(request, CompareRequest):
+            return _compare(request, robot)
         path, mission, max_samples, hold_s, closed, plant = request
         progress = throttled(lambda fraction: send(("progress", fraction)))
         return _answer(Path(path), mission, robot, max_samples, hold_s, closed, progress, plant)
@@ -146,6 +160,13 @@ def _answer(
     if hold_s:  # test hook: a window in which the file exists and no reply has gone
         time.sleep(hold_s)
     return kind, route
+
+
+def _compare(request: CompareRequest, robot: RobotConfig) -> tuple[str, Any]:
+    try:
+        return "compared", fastest_to_sharp(request.mission, robot, request.this_plan_s)
+    except Exception as exc:  # noqa: BLE001  (re-raised in the console, as in-process)
+        return "error", exc
 
 
 def plan_in_order(
@@ -187,7 +208,7 @@ class SupervisedWorker:
         self.process: BaseProcess | None = None
         self._conn: Connection | None = None
 
-    def ask(self, request: tuple[Any, ...], progress: Progress | None = None) -> tuple[str, Any]:
+    def ask(self, request: object, progress: Progress | None = None) -> tuple[str, Any]:
         for _ in range(2):
             conn, process = self._running()
             if self._send(conn, request) and self._next(conn, process) == ("taken", None):
@@ -206,7 +227,7 @@ class SupervisedWorker:
         raise WorkerStoppedError(self._stopped_words)
 
     @staticmethod
-    def _send(conn: Connection, request: tuple[Any, ...]) -> bool:
+    def _send(conn: Connection, request: object) -> bool:
         try:
             conn.send(request)
         except (OSError, EOFError):
@@ -296,6 +317,14 @@ class _Worker(SupervisedWorker):
         finally:
             path.unlink(missing_ok=True)  # read, or left by a worker that died writing it
 
+    def compare(self, request: CompareRequest) -> dict[str, Any]:
+        """``fastest_to_sharp`` of the request, computed in this worker."""
+        kind, value = self.ask(request)
+        if kind == "error":
+            raise value
+        answer: dict[str, Any] = value
+        return answer
+
 
 class PlanWorkers:
     """Plans missions on ``robot`` in ``workers`` processes (0: in the calling thread).
@@ -370,6 +399,27 @@ class PlanWorkers:
             self.plan_ordered, mission, max_samples, closed, progress, plant
         )
         return await asyncio.wrap_future(future)
+
+    def compare(self, request: CompareRequest) -> dict[str, Any]:
+        """``fastest_to_sharp`` for ``request``, in a worker (0 workers: in this thread):
+        a dozen plans, which would hold the console's interpreter for up to 0.2 s."""
+        if self.workers == 0:
+            kind, value = _compare(request, self.robot)
+            if kind == "error":
+                raise value
+            answer: dict[str, Any] = value
+            return answer
+        worker = self._idle.get()
+        try:
+            return worker.compare(request)
+        finally:
+            self._idle.put(worker)
+
+    async def compare_async(self, request: CompareRequest) -> dict[str, Any]:
+        """``compare`` for the event loop, waited on this pool's threads (see plan_async)."""
+        if self.workers == 0:
+            return await anyio.to_thread.run_sync(lambda: self.compare(request))
+        return await asyncio.wrap_future(self._waiting().submit(self.compare, request))
 
     def close(self) -> None:
         """Stop every worker within a few seconds, busy or not, and remove the result files.

@@ -33,19 +33,6 @@ PACKAGE = "cdpr_client"
 GENERATOR = Path(sys.executable).parent / "openapi-python-client"
 # No post hooks: the generator would run ruff over the client; nothing here needs it.
 CONFIG = f"package_name_override: {PACKAGE}\nproject_name_override: cdpr-client\npost_hooks: []\n"
-# The drive routes (app/api/drive.py) get their wire models from the drive-types work
-# (issue 17's other half), merged separately. Until then they are the only operations
-# allowed an unnamed answer; the test fails once one of them is named, so that this
-# set is emptied in the same merge.
-NOT_YET_NAMED = {
-    "get_drive_state",
-    "enable_drive",
-    "disable_drive",
-    "home_drive",
-    "reset_drive",
-    "inject_drive_fault",
-    "emergency_stop",
-}
 MISSION = {
     "name": "wall_b_row_3",
     "waypoints": [
@@ -157,7 +144,7 @@ def test_every_body_and_json_answer_is_a_named_model(
             if unnamed := _unnamed(_members(answer), client_package, named):
                 weak_answers[operation_id] = unnamed
     assert weak_bodies == {}
-    assert set(weak_answers) == NOT_YET_NAMED, weak_answers
+    assert weak_answers == {}
 
 
 def test_the_readme_mission_runs_through_the_generated_client(

@@ -53,3 +53,28 @@ class PlanRoute(WireOut):
     exact_limit: int | None = None
     screened_out: list[list[int]] | None = None
     ordering_s: float | None = Field(None, description="Time spent seeking the order, s")
+
+
+class SettleOptionOut(WireOut):
+    """One profile kind x shaping: its plan's figures, or why it was refused."""
+
+    kind: str
+    shaping: str | None = Field(description="None, 'zv' or 'zvd'")
+    duration_s: float | None
+    time_to_last_sharp_s: float | None = Field(
+        description="Start to the end of the last sharp picture, s (the plan's end without one)"
+    )
+    extra_hold_s: float | None = Field(description="Waiting beyond the dwells for a still platform")
+    refused: str = Field(description="Why this combination cannot be planned; empty when it can")
+
+
+class FastestToSharp(WireOut):
+    """Which profile kind and shaping reach this plan's last sharp picture first."""
+
+    compared: bool = Field(description="False for a mission over the compared waypoints")
+    why: str | None = Field(None, description="Why the mission was not compared")
+    kind: str | None = None
+    shaping: str | None = None
+    time_to_last_sharp_s: float | None = None
+    this_plan_s: float | None = Field(None, description="This plan's own figure, s")
+    options: list[SettleOptionOut] | None = None

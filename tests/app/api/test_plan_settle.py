@@ -1,5 +1,5 @@
-"""POST /plans answers with the settle prediction per stop and the fastest combination of
-profile kind and shaping to the last sharp picture."""
+"""POST /plans answers with the settle prediction per stop; GET /plans/{id}/fastest-to-sharp
+names the fastest combination of profile kind and shaping to the last sharp picture."""
 
 from __future__ import annotations
 
@@ -29,7 +29,11 @@ def test_the_plan_answer_predicts_settle_per_stop_and_names_the_fastest_combinat
     stops = summary["settle"]["stops"]
     assert [s["label"] for s in stops] == ["crack", "bulge"]
     assert all(s["settle_s"] >= 0 and s["lowest_mode_hz"] > 5 for s in stops)
-    fastest = summary["fastest_to_sharp"]
+    assert "fastest_to_sharp" not in summary  # ten times the plan's work: asked for apart
+    plan_id = r.json()["plan_id"]
+    answer = client.get(f"/api/v1/plans/{plan_id}/fastest-to-sharp", headers=VIEWER)
+    assert answer.status_code == 200, answer.json()
+    fastest = answer.json()
     assert fastest["compared"] is True
     options = fastest["options"]
     kinds = {(o["kind"], o["shaping"]) for o in options}
@@ -38,9 +42,11 @@ def test_the_plan_answer_predicts_settle_per_stop_and_names_the_fastest_combinat
     assert fastest["time_to_last_sharp_s"] == min(feasible)
     own = next(o for o in options if (o["kind"], o["shaping"]) == ("trapezoid", None))
     assert fastest["this_plan_s"] == own["time_to_last_sharp_s"]
-    # Read back, the same answer (kept per plan, not planned again).
-    again = client.get(f"/api/v1/plans/{r.json()['plan_id']}", headers=VIEWER).json()
-    assert again["summary"]["fastest_to_sharp"] == fastest
+    # Asked again, the same answer (kept per plan, not planned again).
+    again = client.get(f"/api/v1/plans/{plan_id}/fastest-to-sharp", headers=VIEWER).json()
+    assert again == fastest
+    unknown = client.get("/api/v1/plans/nosuchplan/fastest-to-sharp", headers=VIEWER)
+    assert unknown.status_code == 404 and "no plan with id 'nosuchplan'" in unknown.text
 
 
 def test_a_long_mission_is_not_compared_and_says_why(client: TestClient) -> None:
@@ -48,7 +54,8 @@ def test_a_long_mission_is_not_compared_and_says_why(client: TestClient) -> None
     mission = {**TWO_STOPS, "name": "fourteen", "waypoints": many}
     r = client.post("/api/v1/plans", json={"mission": mission}, headers=OPERATOR)
     assert r.status_code == 201, r.json()
-    fastest = r.json()["summary"]["fastest_to_sharp"]
+    plan_id = r.json()["plan_id"]
+    fastest = client.get(f"/api/v1/plans/{plan_id}/fastest-to-sharp", headers=VIEWER).json()
     assert fastest["compared"] is False
     assert "14 waypoints" in fastest["why"] and "--settle" in fastest["why"]
 

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from app.plans import PlanService, PlanWorkers
+from app.plans.settle_choice import compare_request
 from app.plans.workers import WorkerStoppedError
 from cdpr_core import InputError, Mission, PlanningError, RobotConfig, plan_mission
+from cdpr_core.settle_options import fastest_to_sharp
 from tests.conftest import MISSIONS, ROOT
 
 ROBOT = RobotConfig.load(MISSIONS / "robot.json")
@@ -54,6 +56,16 @@ def test_a_worker_plan_is_the_in_process_plan(workers: PlanWorkers) -> None:
         np.testing.assert_array_equal(getattr(there, name), getattr(here, name))
     assert [s.to_dict() for s in there.segments] == [s.to_dict() for s in here.segments]
     assert there.mission == PAPER
+
+
+def test_the_settle_comparison_runs_in_the_worker_as_in_process(workers: PlanWorkers) -> None:
+    """The dozen plans of "fastest to a sharp picture" stay off the console's interpreter."""
+    plan = plan_mission(mission([(600, 800), (900, 900), (1200, 800)]), ROBOT)
+    request = compare_request(plan)
+    there = workers.compare(request)
+    assert there == fastest_to_sharp(request.mission, ROBOT, request.this_plan_s)
+    assert there["compared"] is True and there["this_plan_s"] == request.this_plan_s
+    assert {(o["kind"], o["shaping"]) for o in there["options"]} >= {("trapezoid", "zv")}
 
 
 def test_an_infeasible_mission_raises_every_violation_with_its_plan(workers: PlanWorkers) -> None:

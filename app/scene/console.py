@@ -36,7 +36,7 @@ from app.scene.addressing import addresses, default_label, frame_of, in_frame_fo
 from app.scene.camera_feed import CameraFeed
 from app.scene.colors import margin_legend_html
 from app.scene.draft import Draft, DraftError, DraftState
-from app.scene.errors import SceneError
+from app.scene.errors import SceneError, inside_error_words
 from app.scene.live import LiveFeed, LiveState
 from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
@@ -85,14 +85,6 @@ class Notifiable(Protocol):
 def client_html_path() -> Path:
     """viser's prebuilt, self-contained client page (no internet needed)."""
     return Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
-
-
-def inside_error_words(exc: BaseException) -> str:
-    """What the operator reads when an action failed inside the console (not a refusal)."""
-    return (
-        f"something went wrong inside the console ({type(exc).__name__}): the action did not "
-        "finish; the console's log has the details"
-    )
 
 
 def _action(

@@ -17,3 +17,12 @@ from __future__ import annotations
 
 class SceneError(ValueError):
     """An operator's action the scene refused; the message says why."""
+
+
+def inside_error_words(exc: BaseException) -> str:
+    """What the operator reads when an action failed inside the console (not a refusal):
+    that it did, and where to look; the error's own words are for the log."""
+    return (
+        f"something went wrong inside the console ({type(exc).__name__}): the action did not "
+        "finish; the console's log has the details"
+    )

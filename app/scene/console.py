@@ -32,6 +32,7 @@ import viser
 from app.drive.errors import DriveError
 from app.drive.protocol import DriveTelemetry
 from app.errors import AppError, ConflictError, NotFoundError
+from app.plans.settle_choice import fastest_for
 from app.runs.continuation import continue_run
 from app.runs.snapshot import Snapshot
 from app.scene import gate
@@ -45,7 +46,12 @@ from app.scene.needs import SceneServices
 from app.scene.panel import NO_ENTRY, ControlPanel
 from app.scene.playback import MeasuredTrack, PlanTrack, Player, Track
 from app.scene.plots import length_plot, speed_plot, tension_plot
-from app.scene.routing_actions import continue_offer, fastest_words, progress_teller
+from app.scene.routing_actions import (
+    compare_words,
+    continue_offer,
+    fastest_words,
+    progress_teller,
+)
 from app.scene.shading import shade_workspace
 from app.scene.summary import (
     bad_segments,
@@ -590,6 +596,17 @@ class Scene:
         self.draft.reorder(route["order"])
         self._show_preview(Preview(plan, "draft"))
         self.tell(client, "Fastest order", fastest_words(route), "green")
+
+    @_action("Compare profiles")
+    def compare_profiles(self, client: Any) -> None:
+        """Which profile kind and shaping reach the previewed plan's last sharp picture
+        first (a dozen plans in a plan worker, kept per plan), in the message line."""
+        preview = self._preview
+        if preview is None:
+            raise DraftError("no plan to compare: press Plan preview first")
+        self.tell(client, "Compare profiles", "planning each profile kind and shaping ...")
+        answer = fastest_for(preview.plan, self.services.plans.workers)
+        self.tell(client, "Compare profiles", compare_words(answer), "green")
 
     @_action("Continue refused")
     def continue_run(self, client: Any) -> None:

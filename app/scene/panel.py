@@ -58,6 +58,7 @@ class PanelActions(Protocol):
     def replay_run(self, client: viser.ClientHandle, run_id: str) -> None: ...
     def refresh_lists(self, client: viser.ClientHandle) -> None: ...
     def fastest_order(self, client: viser.ClientHandle) -> None: ...
+    def compare_profiles(self, client: viser.ClientHandle) -> None: ...
     def continue_run(self, client: viser.ClientHandle) -> None: ...
 
 
@@ -225,6 +226,15 @@ class ControlPanel:
             "fastest, then preview it; Undo puts the order back",
         )
         self.fastest_button.on_click(_from_client(actions.fastest_order))
+        # issue 13: which profile kind and shaping give the last sharp picture first.
+        self.compare_button = gui.add_button(
+            "Compare profiles",
+            icon=viser.Icon.CAMERA,
+            color="gray",
+            hint="Plan the previewed mission with every profile kind and shaping (none, ZV, "
+            "ZVD) and say which reaches the last sharp picture first",
+        )
+        self.compare_button.on_click(_from_client(actions.compare_profiles))
         self.summary = gui.add_markdown("*No plan yet: add waypoints, then press Plan preview.*")
         with gui.add_folder("Animation"):
             self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)

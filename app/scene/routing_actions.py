@@ -59,3 +59,19 @@ def continue_offer(dispatcher: Any) -> tuple[str, str] | None:
     if not offer["possible"]:
         return None
     return run_id, f"Continue: {offer['n_left']} of {offer['n_defects']} defects left"
+
+
+def compare_words(answer: dict[str, Any]) -> str:
+    """GET /plans/{id}/fastest-to-sharp in words: 'trapezoid + zv reaches the last sharp
+    picture first: 39.37 s (this plan 40.03 s)', or why the mission was not compared."""
+    if not answer.get("compared"):
+        return f"not compared: {answer.get('why', '')}"
+    if answer.get("kind") is None:
+        return "no profile kind and shaping can plan this mission"
+    shaping = answer.get("shaping")
+    name = answer["kind"] + (f" + {shaping}" if shaping else ", unshaped")
+    best, own = answer["time_to_last_sharp_s"], answer.get("this_plan_s")
+    mine = "" if own is None else f" (this plan {own:.2f} s)"
+    refused = sum(1 for o in answer.get("options", []) if o.get("refused"))
+    tail = f"; {refused} combination(s) refused" if refused else ""
+    return f"{name} reaches the last sharp picture first: {best:.2f} s{mine}{tail}"

@@ -56,6 +56,21 @@ def test_fastest_order_of_an_empty_draft_is_refused_in_words(
     assert not scene.state()["draft"]["can_undo"]
 
 
+def test_compare_profiles_names_the_fastest_to_a_sharp_picture(
+    scene: Any, client: FakeClient
+) -> None:
+    scene.compare_profiles(client)
+    assert "press Plan preview first" in client.last.body
+    for x, y in CROSSING[:3]:
+        click(scene, client, x, y)
+    scene.plan(client)
+    scene.compare_profiles(client)
+    note = client.last
+    assert note.title == "Compare profiles", note
+    assert "reaches the last sharp picture first" in note.body, note.body
+    assert "(this plan " in note.body
+
+
 @pytest.fixture
 def real(settings: Settings) -> Iterator[tuple[Any, Services]]:
     """A scene over the console's own services: the real dispatcher, simulated drive."""

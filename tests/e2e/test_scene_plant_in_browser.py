@@ -51,15 +51,17 @@ def test_tube_numbers_stand_at_their_tubes_and_the_scale_reads_metres(
     client.dismiss_notices()
     for tube in (70, 80, 90):
         x_mm = float(wall_to_frame_mm(PLANT, "rear", tube, 31_500.0)[0])
-        u, v = client.wall_pixel(x_mm, TUBE_LABEL_Y_MM)
+
+        def numbered(x_mm: float = x_mm) -> bool:
+            # Where the tube is, from the client's camera as it is now: the scene places
+            # its camera after the page loads, later on a loaded machine.
+            u, v = client.wall_pixel(x_mm, TUBE_LABEL_Y_MM)
+            return _has_label(_patch(client, u, v + 8, 7, 6))
+
         # The number hangs below its tube's axis, just under the frame. The label's box can
         # be drawn before its glyphs on a loaded machine (a CI run saw a blank white box),
         # so the number is waited for, within a bound.
-        wait_for(
-            f"the number under tube {tube}",
-            lambda u=u, v=v: _has_label(_patch(client, u, v + 8, 7, 6)),
-            timeout_s=20,
-        )
+        wait_for(f"the number under tube {tube}", numbered, timeout_s=20)
     # 76.2 mm tubes at this view are too narrow to number each: every fifth only.
     x_72 = float(wall_to_frame_mm(PLANT, "rear", 72, 31_500.0)[0])
     u, v = client.wall_pixel(x_72, TUBE_LABEL_Y_MM)

@@ -162,4 +162,6 @@ def test_a_run_holds_its_buttons_still_and_speaks_in_words(
     wait_for("an empty draft", cleared)
     state = console.scene_state()
     assert state["measured_points"] == 0 and state["replayed_points"] == 0
-    assert client.button("Delete").is_disabled()  # nothing selected: nothing to delete
+    # Nothing selected, nothing to delete: the scene's state says so first, the button's
+    # disabled flag reaches the browser a message later.
+    wait_for("Delete to be disabled", client.button("Delete").is_disabled)

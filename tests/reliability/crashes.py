@@ -55,11 +55,13 @@ def _grid() -> dict[str, Any]:
     return {
         "name": "crash_grid",
         "waypoints": waypoints,
-        "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 600},
+        # 500 mm/s^2 on the platform keeps the cables within the 540 mm/s^2 that plans
+        # may use (the winch's 600 less its servo headroom).
+        "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 500},
     }
 
 
-GRID = _grid()  # 10.3 s from the home pose, no approach leg
+GRID = _grid()  # 11.0 s from the home pose, no approach leg
 
 
 # --- mission saves under fire ------------------------------------------------------------

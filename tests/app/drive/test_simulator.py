@@ -155,9 +155,11 @@ def _time_optimal_paper(robot: RobotConfig, paper_mission):
     return plan_mission(profiled, robot)
 
 
-def _run_from_its_start(robot: RobotConfig, plan) -> tuple[SimulatedDrive, list[str], float]:
+def _run_from_its_start(
+    robot: RobotConfig, plan, config: SimulatorConfig | None = None
+) -> tuple[SimulatedDrive, list[str], float]:
     approach = line_plan(robot, (1000.0, 1000.0), tuple(plan.position_mm[0]), 200.0, 200.0)
-    drive = ready_drive(robot)
+    drive = ready_drive(robot, config)
     drive.stream_setpoints(approach.setpoints_mm[1:])
     drive.stream_setpoints(plan.setpoints_mm)
     drive.end_stream()
@@ -182,7 +184,9 @@ def test_without_the_headroom_the_servo_falls_behind_and_faults(robot, paper_mis
     """Why the headroom exists: at the full winch limit the clipped servo loses the setpoint."""
     greedy = robot.model_copy(update={"servo_accel_headroom": 0.0})
     plan = _time_optimal_paper(greedy, paper_mission)
-    drive, said, worst_error_mm = _run_from_its_start(greedy, plan)
+    # A rigid platform, so that only the servo can fault (with sway, riding every limit
+    # at once also slackens a cable first).
+    drive, said, worst_error_mm = _run_from_its_start(greedy, plan, SimulatorConfig(sway=False))
     assert worst_error_mm > 5.0
     assert any("following error" in e for e in said), said
     assert drive.state is DriveState.FAULT

@@ -234,18 +234,7 @@ class TelemetryRun(_Out):
 
     @classmethod
     def of(cls, run: RunInfo) -> TelemetryRun:
-        return cls(
-            run_id=run.run_id,
-            plan_id=run.plan_id,
-            mission_name=run.mission_name,
-            state=run.state,
-            progress=run.progress,
-            created_at=run.created_at,
-            started_at=run.started_at,
-            ended_at=run.ended_at,
-            reason=run.reason,
-            stopping=run.stopping,
-        )
+        return cls.model_validate(run, from_attributes=True)  # the same fields, by name
 
 
 class CadenceOut(_Out):

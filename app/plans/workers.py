@@ -169,6 +169,14 @@ def _compare(request: CompareRequest, robot: RobotConfig) -> tuple[str, Any]:
         return "error", exc
 
 
+def _compared(kind: str, value: Any) -> dict[str, Any]:
+    """A comparison's reply, from a worker or in-process: its answer, or its error raised."""
+    if kind == "error":
+        raise value
+    answer: dict[str, Any] = value
+    return answer
+
+
 def plan_in_order(
     mission: Mission,
     robot: RobotConfig,
@@ -319,11 +327,7 @@ class _Worker(SupervisedWorker):
 
     def compare(self, request: CompareRequest) -> dict[str, Any]:
         """``fastest_to_sharp`` of the request, computed in this worker."""
-        kind, value = self.ask(request)
-        if kind == "error":
-            raise value
-        answer: dict[str, Any] = value
-        return answer
+        return _compared(*self.ask(request))
 
 
 class PlanWorkers:
@@ -404,11 +408,7 @@ class PlanWorkers:
         """``fastest_to_sharp`` for ``request``, in a worker (0 workers: in this thread):
         a dozen plans, which would hold the console's interpreter for up to 0.2 s."""
         if self.workers == 0:
-            kind, value = _compare(request, self.robot)
-            if kind == "error":
-                raise value
-            answer: dict[str, Any] = value
-            return answer
+            return _compared(*_compare(request, self.robot))
         worker = self._idle.get()
         try:
             return worker.compare(request)

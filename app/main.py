@@ -11,6 +11,7 @@ import gc
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from functools import partial
 
 from anyio import to_thread
 from fastapi import FastAPI
@@ -37,11 +38,13 @@ from app.drive import Drive
 from app.drive.build import build_drive
 from app.findings.build import build_findings
 from app.idempotency import IdempotencyStore
+from app.link.process_link import ProcessLink
 from app.missions import MissionStore
 from app.plans import PlanService, PlanWorkers
 from app.plant import PlantService
 from app.runs import Dispatcher, RunStore
 from app.runs.captures import build_captures, camera_scene
+from app.runs.dispatcher import LOOKAHEAD_S, default_tick_s
 from app.runs.store import Retention
 from app.services import Services
 from app.settings import EXAMPLES_DIR, Settings
@@ -65,13 +68,25 @@ def build_services(
     """Everything the console runs, from settings alone; the lifespan starts and stops it.
 
     ``drive`` and ``dispatcher``, when given, are used instead of the ones the settings
-    name (a test's stand-ins), so that every service built here holds the same ones."""
+    name (a test's stand-ins), so that every service built here holds the same ones; a
+    given drive runs its cycle in the dispatcher's thread, whatever ``drive_link`` says."""
     robot = RobotConfig.load(settings.robot_path)
     plant = PlantService(settings.plant_path, robot, settings.data_dir)  # a bad file: no start
     # Files are checked before anything starts: a bad ground truth names its field.
     wall = camera_scene(settings, plant.plant) if settings.enable_camera else None
-    if drive is None:
-        drive = build_drive(settings, robot)  # first: a bad drive setting starts nothing else
+    link = None
+    if drive is None and settings.drive_link == "process":
+        # First: a bad drive setting starts nothing else (the link's drive refuses it there,
+        # and the link process ends). The link owns the drive; ``drive`` is its stand-in.
+        link = ProcessLink(
+            partial(build_drive, settings, robot),
+            default_tick_s(settings.clock),
+            LOOKAHEAD_S,
+            paced=settings.clock == "realtime",
+        )
+        drive = link.drive
+    elif drive is None:
+        drive = build_drive(settings, robot)
     tokens = TokenRegistry(load_or_create_tokens(settings.api_tokens, settings.data_dir))
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     runs = RunStore(
@@ -89,7 +104,13 @@ def build_services(
     )
     if dispatcher is None:
         dispatcher = Dispatcher(
-            drive, runs, robot, clock=settings.clock, cameras=cameras, station=lambda: plant.station
+            drive,
+            runs,
+            robot,
+            clock=settings.clock,
+            cameras=cameras,
+            station=lambda: plant.station,
+            link=link,
         )
     return Services(
         settings=settings,

@@ -150,7 +150,14 @@ class Settings(BaseSettings):
     log_level: Literal["critical", "error", "warning", "info", "debug"] = Field(
         "info", description="The server's log level"
     )
-    # The drive link (docs/drive.md, "CANopen"): the simulator in-process, or CiA 402 over
+    # Where the drive's cycle runs (docs/drive.md, "The drive link process"): a process of
+    # its own, so that no request, plan or collection of this one can delay a tick.
+    drive_link: Literal["process", "thread"] = Field(
+        "process",
+        description="'process' runs the drive and its setpoint stream in a process of its "
+        "own, supervised by the console; 'thread' runs them in the console's own (tests)",
+    )
+    # The drive (docs/drive.md, "CANopen"): the simulator, or CiA 402 over
     # CANopen. With "canopen" on the "virtual" interface the console also starts the twin.
     drive: Literal["simulated", "canopen"] = Field(
         "simulated", description="'canopen' drives the winches over CANopen (CiA 402)"

@@ -1,8 +1,8 @@
 """How the drive's refusals (``app.drive.errors``) answer over HTTP (the handler is in problems).
 
-Every one is a 409: the request was well formed, the drive's state (or its bus, or the
-kind of drive) refuses it. The words and the fields (``drive_state``, ``abort_code``,
-``node_id``) go into the problem as they are.
+Each is a 409 (the request was well formed, the drive's state, its bus or the kind of drive
+refuses it), but a lost drive link: 503, it is restarting. The words and the fields
+(``drive_state``, ``abort_code``, ``node_id``) go into the problem as they are.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 from app.drive.errors import (
     DriveBusError,
     DriveError,
+    DriveLinkLostError,
     DriveStateError,
     FaultInjectionUnsupportedError,
 )
@@ -20,6 +21,7 @@ DRIVE_PROBLEMS: dict[type[DriveError], tuple[int, str]] = {
     DriveStateError: (409, "Conflict"),
     DriveBusError: (409, "Refused by the drive"),
     FaultInjectionUnsupportedError: (409, "Fault injection not available on this drive"),
+    DriveLinkLostError: (503, "Drive link restarting"),
 }
 
 

@@ -5,11 +5,14 @@
     │                             home while moving, setpoints before homing
     ├── DriveBusError             a node on the bus refused a write (the SDO abort code in
     │                             words, ``abort_code``, ``node_id``) or did not answer
-    └── FaultInjectionUnsupportedError this drive has nothing to inject faults into (a real one)
+    ├── FaultInjectionUnsupportedError this drive has nothing to inject faults into (a real one)
+    └── DriveLinkLostError        the drive link process died or stopped answering; it is
+                                  being restarted (app/link/remote.py)
 
-The API maps them to problem+json (``app/api/drive_problems.py``, all 409: the request is
-fine, the drive's state or its bus refuses it). A setting that cannot work is refused at
-start, before the bus is touched: ``app.drive.canopen.errors.CanopenConfigError``.
+The API maps them to problem+json (``app/api/drive_problems.py``: 409, the request is
+fine, the drive's state or its bus refuses it; 503 while the link restarts). A setting
+that cannot work is refused at start, before the bus is touched:
+``app.drive.canopen.errors.CanopenConfigError``.
 
 They pickle with their fields, so the drive link process can hand one back as it is.
 """
@@ -45,3 +48,7 @@ class DriveBusError(DriveError):
 
 class FaultInjectionUnsupportedError(DriveError):
     """Fault injection was asked of a drive that has nothing to inject faults into."""
+
+
+class DriveLinkLostError(DriveError):
+    """The drive link process died (or hung) and is being restarted: try again shortly."""

@@ -1,11 +1,15 @@
 """Run a plan on the drive, one run at a time, and record everything that happens.
 
-The dispatcher owns the drive loop: every tick it streams the next setpoints (a little
-ahead, as a fieldbus master would), lets the drive run ``tick_s`` of control cycles
-(``drive.sync``), and records what came back: state changes, faults, a capture at each
-dwell, telemetry decimated to about 50 Hz. With ``clock="realtime"`` a thread paces the
-ticks to the wall clock; with ``clock="simulated"`` it runs them as fast as the CPU allows
-(or a test calls ``tick`` itself without starting the thread).
+The drive's cycle is the link's (app/link/): every tick it streams the next setpoints of
+the run's program (a little ahead, as a fieldbus master would), lets the drive run
+``tick_s`` of control cycles (``drive.sync``) and hands back what came of it, a ``Chunk``.
+The console's link runs in a process of its own (``ProcessLink``); ``LocalLink`` runs it
+in this thread. The dispatcher decides: it starts, pauses, resumes and ends runs, and
+records what each chunk says: state changes, faults, a capture at each dwell, telemetry
+decimated to about 50 Hz. With ``clock="realtime"`` the ticks keep to the wall clock (the
+link process paces itself; a local link is paced by this loop's thread); with
+``clock="simulated"`` they run as fast as the CPU allows (or a test calls ``tick`` itself
+without starting the thread).
 
 Commands (pause, resume, abort, emergency stop) take effect at once on the drive; the loop
 notices their consequences. Every public method is safe to call from any thread.
@@ -28,11 +32,12 @@ Cadence (``cadence()``, in the snapshot), counted while a run is active: ``run_t
 realtime only, ``wall_clock_underrun_ticks`` and ``wall_clock_starved_s``: the feeds that
 came later than the setpoints the previous feed had buffered, and the time by which, summed.
 The simulator waits for the loop, so its buffer never runs dry; a drive running on wall
-time would have run dry for ``wall_clock_starved_s`` (see ``app/runs/wall_clock.py``).
+time would have run dry for ``wall_clock_starved_s`` (see ``app/link/wall_clock.py``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -45,12 +50,15 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from app.drive.errors import DriveError
+from app.drive.errors import DriveError, DriveLinkLostError
 from app.drive.motion import Motion
 from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
 from app.errors import ConflictError
+from app.link.local import LocalLink
+from app.link.messages import Chunk
+from app.link.protocol import Link
 from app.plant.plan_checks import defect_address, station_moved_words
 from app.runs.captures import CaptureJobs
 from app.runs.continuation import annotate_report
@@ -62,7 +70,6 @@ from app.runs.settle_watch import predicted_settle
 from app.runs.snapshot import Cadence, Snapshot
 from app.runs.store import RunStore
 from app.runs.stream_position import StreamPosition
-from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig, Station
 
 log = logging.getLogger("cdpr.dispatcher")
@@ -70,6 +77,13 @@ Clock = Literal["realtime", "simulated"]
 T = TypeVar("T")
 R = RunState
 DISABLED_DURING_RUN = "drive disabled by the operator during the run"
+LOOKAHEAD_S = 0.1  # setpoints the drive holds beyond the next tick
+
+
+def default_tick_s(clock: Clock) -> float:
+    """Real time: 50 ticks per second (telemetry and commands every 20 ms); simulated:
+    longer ticks, because the per-tick overhead is what costs there."""
+    return 0.02 if clock == "realtime" else 0.2
 
 
 class Closing(StrEnum):
@@ -102,6 +116,7 @@ class _Run:
     reason: str | None = None
     resume_pending: bool = False
     closing: Closing | None = None  # set when the run ends, while the drive comes to rest
+    first_chunk: int = 0  # the link's chunks before this one hold what came before the run
 
     def info(self) -> RunInfo:
         return RunInfo(
@@ -136,7 +151,7 @@ class Dispatcher:
         *,
         tick_s: float | None = None,
         start_tolerance_mm: float = 0.5,
-        lookahead_s: float = 0.1,
+        lookahead_s: float = LOOKAHEAD_S,
         telemetry_rate_hz: float = 50.0,
         settle_mm: float = 0.05,
         settle_timeout_s: float = 1.0,
@@ -145,16 +160,14 @@ class Dispatcher:
         wall_clock: Callable[[], float] = time.monotonic,
         cameras: CaptureJobs | None = None,
         station: Callable[[], Station | None] = lambda: None,
+        link: Link | None = None,
     ) -> None:
         if clock not in ("realtime", "simulated"):
             raise ValueError(f"clock must be 'realtime' or 'simulated', got {clock!r}")
-        self.drive = drive
         self.store = store
         self.robot = robot
         self.clock: Clock = clock
-        # Real time: 50 ticks per second (telemetry and commands every 20 ms); simulated:
-        # longer ticks, because the per-tick overhead is what costs there.
-        self.tick_s = tick_s if tick_s is not None else (0.02 if clock == "realtime" else 0.2)
+        self.tick_s = tick_s if tick_s is not None else default_tick_s(clock)
         self.start_tolerance_mm = start_tolerance_mm
         self.lookahead_s = lookahead_s
         self.telemetry_rate_hz = telemetry_rate_hz
@@ -166,10 +179,18 @@ class Dispatcher:
         # How long enable and home wait for a run that has ended to release the drive
         # (it is coming to rest) before they are refused; only while the loop runs.
         self.release_wait_s = release_wait_s
-        self._wall_clock = wall_clock  # for the wall-clock starvation count (realtime)
+        # ``link``: the console's (its drive is ``drive``); else the drive's cycle runs here.
+        self.link: Link = link or LocalLink(
+            drive,
+            self.tick_s,
+            lookahead_s,
+            wall_clock=wall_clock,  # for the wall-clock starvation count (realtime)
+            count_starvation=clock == "realtime",
+        )
+        self.drive = self.link.drive
         self.cameras = cameras  # the camera's pictures at each dwell (app/runs/captures.py)
         self._station = station  # where the frame stands now (app.plant), None: unknown
-        self._starvation = WallClockStarvation()
+        self._starved = (0, 0.0)  # the link's wall-clock starvation: feeds, seconds
         self.recovered: list[RunInfo] = []
         self._lock = threading.RLock()
         self._changed = threading.Condition(self._lock)
@@ -294,7 +315,8 @@ class Dispatcher:
                 {"state": str(R.QUEUED), "approach_mm": distance if len(pieces) > 1 else 0.0},
             )
             # What the drive did before now (an enable, a home) is not part of this run.
-            self._log_unowned(self.drive.take_events())
+            events, run.first_chunk = self.link.take_events()
+            self._log_unowned(events)
             self._active = run
             self._changed.notify_all()
             return run.info()
@@ -306,6 +328,7 @@ class Dispatcher:
             if run.state is not R.RUNNING:
                 raise ConflictError(f"run {run_id} is {run.state}: only a running run can pause")
             if not run.resume_pending:
+                self.link.close_stream()  # first: nothing more of it reaches the drive
                 self.drive.halt()
             run.resume_pending = False
             self._set_state(run, R.PAUSED, "paused by the operator")
@@ -335,6 +358,7 @@ class Dispatcher:
         enable and dispatch are refused until ``fault_reset`` acknowledges it."""
         with self._lock:
             run = self._active
+            self.link.close_stream()
             self.drive.quick_stop("emergency stop")
             if self._estop_latched_at is None:
                 self._estop_latched_at = utc_now()
@@ -518,8 +542,8 @@ class Dispatcher:
                 run_ticks=self._run_ticks,
                 buffer_underrun_cycles=self._underrun_cycles,
                 max_tick_lag_s=self._max_tick_lag_s,
-                wall_clock_underrun_ticks=self._starvation.underrun_ticks,
-                wall_clock_starved_s=self._starvation.starved_s,
+                wall_clock_underrun_ticks=self._starved[0],
+                wall_clock_starved_s=self._starved[1],
                 tick_s=self.tick_s,
                 lookahead_s=self.lookahead_s,
             )
@@ -602,7 +626,9 @@ class Dispatcher:
         next_at = time.monotonic()
         while not self._stopping.is_set():
             lag_s = 0.0
-            if self.clock == "realtime":
+            if self.link.paces:
+                pass  # the link process keeps the slots: a tick waits for its next chunk
+            elif self.clock == "realtime":
                 next_at += self.tick_s
                 delay = next_at - time.monotonic()
                 if delay > 0:
@@ -627,21 +653,21 @@ class Dispatcher:
             with self._lock:
                 run = self._active
                 if run is not None:
-                    self._run_ticks += 1
-                    self._max_tick_lag_s = max(self._max_tick_lag_s, lag_s)
                     if run.state is R.QUEUED:
                         self._begin(run)
-                    now_s = self._wall_clock()
-                    self._feed(run)
-                    if self.clock == "realtime":
-                        self._starvation.fed(now_s, self._open_stream_s(run))
-                elif not (idle_sync or self._disable_at_rest):
+                    self._resume_at_rest(run)
+                elif not (idle_sync or self._disable_at_rest or self.link.paces):
                     return
-                cycles = max(1, round(self.tick_s * self.drive.telemetry().control_rate_hz))
-            trace = self.drive.sync(cycles)
+            chunk = self.link.next_chunk(lag_s)  # the link feeds and syncs (outside the lock)
+            if chunk is None:
+                return  # a pacing link sent nothing for a second: look at the run again
             with self._lock:
-                # A run dispatched during the sync owns none of it: it was queued after.
-                self._absorb(trace, run if run is self._active else None)
+                run = self._active
+                # Chunks the link made before the run was queued are not the run's.
+                owned = run is not None and chunk.number >= run.first_chunk
+                self._absorb(chunk, run if owned else None)
+        except DriveLinkLostError as exc:
+            self._link_lost(exc)
         except Exception as exc:  # keep the loop alive; the run ends with the reason
             if repr(exc) != self._last_error:  # once per distinct error, not 50 times a second
                 log.exception("dispatcher tick failed")
@@ -652,6 +678,7 @@ class Dispatcher:
                     # The loop cannot be trusted to bring the run to rest: stop the drive,
                     # end the run and free the slot at once.
                     try:
+                        self.link.close_stream()
                         self.drive.quick_stop(f"internal error: {exc}")
                     finally:
                         if run.state in ACTIVE_STATES:
@@ -660,90 +687,98 @@ class Dispatcher:
                             )
                         self._release()
 
+    def _link_lost(self, exc: DriveLinkLostError) -> None:
+        """The link process died: the run it carried is interrupted, and a new link starts
+        (its drive disabled and not homed, as after any restart)."""
+        with self._lock:
+            run = self._active
+            if run is not None:
+                if run.state in ACTIVE_STATES:
+                    self._end(run, R.INTERRUPTED, f"the drive link was lost: {exc.detail}", None)
+                self._record(run, "drive", "the drive link restarts: enable and home again", {})
+                self._release()
+        if self._stopping.is_set():
+            return  # the console is stopping: no new link
+        try:
+            self.link.restart()
+        except Exception:  # noqa: BLE001  (tried again at the next tick)
+            log.exception("the drive link did not restart")
+            self._stopping.wait(1.0)
+
     def _begin(self, run: _Run) -> None:
         telemetry = self.drive.telemetry()
         try:
             self._check_drive(telemetry)
             self.drive.configure(run.plan.control_rate_hz, run.decel_mm_s2)
+            self._open(run, run.stream.program, telemetry.t_s)
         except (ConflictError, DriveError, ValueError) as exc:
             self._end(run, R.FAULTED, f"the run could not start: {exc}", Closing.RELEASE)
             return
-        run.stream.restart(
-            run.stream.program, self.drive.telemetry().setpoints_received, telemetry.t_s
-        )
         run.recording.t0_s = telemetry.t_s
         run.started_at = utc_now()
         self._set_state(run, R.RUNNING, "started")
 
-    def _feed(self, run: _Run) -> None:
-        if run.state is not R.RUNNING or run.closing is not None:
+    def _open(self, run: _Run, program: Program, t_s: float) -> None:
+        """Hand ``program`` to the link: it streams it from its next tick on."""
+        opened = self.link.open_stream(program.setpoints_mm())
+        run.stream.restart(program, opened.base, t_s, opened.stream_id)
+
+    def _resume_at_rest(self, run: _Run) -> None:
+        """A resumed run streams the rest once the drive has come to rest from the pause."""
+        if not run.resume_pending or run.state is not R.RUNNING or run.closing is not None:
             return
         stream = run.stream
         telemetry = self.drive.telemetry()
         if telemetry.state is not DriveState.OPERATION_ENABLED:
             return
-        if run.resume_pending:
-            if not (telemetry.at_rest and telemetry.motion is Motion.HOLD):
-                return  # still decelerating from the pause
-            if stream.at_end:
-                # Paused while settling after the last setpoint: nothing is left to stream,
-                # so settle again (a fresh window) instead of waiting for setpoints.
-                run.resume_pending = False
-                stream.settling_since_s = None
-                stream.fed_at_s = telemetry.t_s
-                self._record(run, "info", "resumed at the end: settling on the last setpoint", {})
-                return
-            here = np.asarray(telemetry.reference_position_mm)
-            try:
-                rest = stream.program.remainder(
-                    stream.last_offset, here, self.robot, run.plan.mission
-                )
-            except ConflictError as exc:
-                self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
-                return
-            stream.restart(rest, telemetry.setpoints_received, telemetry.t_s)
+        if not (telemetry.at_rest and telemetry.motion is Motion.HOLD):
+            return  # still decelerating from the pause
+        if stream.at_end:
+            # Paused while settling after the last setpoint: nothing is left to stream,
+            # so settle again (a fresh window) instead of waiting for setpoints.
             run.resume_pending = False
-            if rest.pieces and rest.pieces[0].kind == "rejoin":
-                leg = rest.pieces[0].plan
-                self._record(
-                    run,
-                    "info",
-                    f"rejoining the path: {leg.segments[0].length_mm:.1f} mm to the end of the "
-                    "interrupted segment",
-                    {"rejoin_mm": leg.segments[0].length_mm},
-                )
-        rate = telemetry.control_rate_hz
-        want = round((self.tick_s + self.lookahead_s) * rate) - telemetry.buffered_setpoints
+            stream.settling_since_s = None
+            stream.fed_at_s = telemetry.t_s
+            self._record(run, "info", "resumed at the end: settling on the last setpoint", {})
+            return
+        here = np.asarray(telemetry.reference_position_mm)
         try:
-            if want > 0 and not stream.program.exhausted:
-                self.drive.stream_setpoints(stream.program.next_block(want))
-            if stream.program.exhausted and not stream.ended:
-                self.drive.end_stream()
-                stream.ended = True
-        except DriveError:
-            pass  # the drive changed state under us; _absorb sees it and ends the run
-
-    def _open_stream_s(self, run: _Run) -> float | None:
-        """The setpoint time buffered in the drive while the run streams, else None."""
-        if run.state is not R.RUNNING or run.resume_pending or run.stream.ended:
-            return None
-        telemetry = self.drive.telemetry()
-        if telemetry.state is not DriveState.OPERATION_ENABLED:
-            return None
-        return telemetry.buffered_setpoints / telemetry.control_rate_hz
+            rest = stream.program.remainder(stream.last_offset, here, self.robot, run.plan.mission)
+            self._open(run, rest, telemetry.t_s)
+        except ConflictError as exc:
+            self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
+            return
+        except DriveError as exc:
+            self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
+            return
+        run.resume_pending = False
+        if rest.pieces and rest.pieces[0].kind == "rejoin":
+            leg = rest.pieces[0].plan
+            self._record(
+                run,
+                "info",
+                f"rejoining the path: {leg.segments[0].length_mm:.1f} mm to the end of the "
+                "interrupted segment",
+                {"rejoin_mm": leg.segments[0].length_mm},
+            )
 
     def _log_unowned(self, events: list[DriveEvent]) -> None:
         for event in events:
             log.info("drive (no run): %s", event.message)
 
-    def _absorb(self, trace: DriveTrace, run: _Run | None) -> None:
-        telemetry = trace.telemetry
+    def _absorb(self, chunk: Chunk, run: _Run | None) -> None:
+        trace, telemetry = chunk.trace, chunk.trace.telemetry
+        self._starved = (chunk.underrun_ticks, chunk.starved_s)
         if run is None:
             self._log_unowned(trace.events)
             if self._disable_at_rest and telemetry.at_rest and self._active is None:
                 self.drive.disable()
                 self._disable_at_rest = False
             return
+        self._run_ticks += 1
+        self._max_tick_lag_s = max(self._max_tick_lag_s, chunk.lag_s)
+        if chunk.stream_id == run.stream.stream_id:
+            run.stream.ended = chunk.stream_ended  # all of it is in the drive
         dry = int(np.count_nonzero(trace.motion == Motion.EXTRAPOLATE))  # the buffer ran dry
         self._underrun_cycles += dry
         for event in trace.events:
@@ -904,6 +939,7 @@ class Dispatcher:
             self._end(run, state, f"{reason} before it started", None)
             self._release()
             return
+        self.link.close_stream()
         self.drive.quick_stop(reason)
         self._end(run, state, reason, closing)
 
@@ -941,7 +977,8 @@ class Dispatcher:
         if self.cameras is not None and self._active is not None:
             self.cameras.run_ended(self._active.run_id)
         self._active = None
-        self._starvation.forget()  # the idle time until the next run starves nothing
+        with contextlib.suppress(DriveLinkLostError):  # a lost link has no stream left
+            self.link.close_stream()  # the run's stream, if its end left one open
         self._changed.notify_all()
 
     def _record(

@@ -73,31 +73,18 @@ def plan_leg(
 
 
 class Program:
-    """An ordered list of pieces, streamed front to back; offsets count streamed setpoints."""
+    """An ordered list of pieces, streamed front to back (by the link, app/link/cycle.py);
+    offsets count streamed setpoints."""
 
     def __init__(self, pieces: list[Piece]) -> None:
         self.pieces = [p for p in pieces if p.size > 0]
         sizes = [p.size for p in self.pieces]
         self._starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         self.total = int(self._starts[-1])
-        self.streamed = 0
 
-    @property
-    def exhausted(self) -> bool:
-        return self.streamed >= self.total
-
-    def next_block(self, max_rows: int) -> Array:
-        """The next setpoints (up to ``max_rows``, possibly spanning pieces), (k, 2) mm."""
-        blocks = []
-        want = max_rows
-        while want > 0 and not self.exhausted:
-            i = int(np.searchsorted(self._starts, self.streamed, side="right") - 1)
-            piece = self.pieces[i]
-            first = piece.start + self.streamed - int(self._starts[i])
-            take = min(want, piece.stop - first)
-            blocks.append(piece.plan.setpoints_mm[first : first + take])
-            self.streamed += take
-            want -= take
+    def setpoints_mm(self) -> Array:
+        """All of the program's setpoints, front to back, (total, 2) mm: what the link streams."""
+        blocks = [p.plan.setpoints_mm[p.start : p.stop] for p in self.pieces]
         return np.vstack(blocks) if blocks else np.empty((0, 2))
 
     def locate(self, offsets: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

@@ -27,6 +27,9 @@ def console_settings(root: Path, **overrides: Any) -> Settings:
         "missions_dir": folders.missions,
         "api_tokens": TOKENS,
         "clock": "simulated",
+        # In-process tests run the drive's cycle in the console's own thread; the consoles
+        # started as processes (tests/support/console_process.py) run the link process.
+        "drive_link": "thread",
         "enable_scene": False,
         "viser_port": 0,
     }

@@ -12,8 +12,8 @@ import pytest
 
 from app.api.drive_models import TelemetryFrame
 from app.drive import SimulatedDrive
+from app.link.wall_clock import WallClockStarvation
 from app.runs import Dispatcher, RunState, RunStore
-from app.runs.wall_clock import WallClockStarvation
 from cdpr_core import Plan, RobotConfig
 
 from .conftest import tick_until

@@ -20,7 +20,7 @@ def test_sequence_numbers_become_offsets_of_the_program_streamed(dwell_plan: Pla
     assert mine.tolist() == [False, False, True, True, True, False]  # made up, before, after
     assert offsets[mine].tolist() == [0, 1, n - 1]
     assert not stream.at_end
-    stream.program.next_block(n)  # all sent ...
+    stream.ended = True  # all sent (the link says so in its chunk) ...
     stream.ran(n - 1, 9.5)  # ... and the last one ran
     assert stream.at_end and stream.fed_at_s == 9.5
 

@@ -22,10 +22,12 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 def _answer(services: Services) -> DriveOut:
     drive: Drive = services.drive
+    backend = drive.backend()  # first: it waits for a link that is restarting
     telemetry = drive.telemetry()
     # Latched in the dispatcher, not the drive: enable is refused until POST /drive/reset.
     latched: str | None = services.dispatcher.estop_latched_at
-    return DriveOut.answer(telemetry, latched, drive_status(telemetry, latched), drive.backend())
+    status = drive_status(telemetry, latched)
+    return DriveOut.answer(telemetry, latched, status, backend, services.dispatcher.link.info())
 
 
 @router.post(

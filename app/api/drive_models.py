@@ -8,6 +8,8 @@ to the drive's answers. Cable quantities keep their names as keys: ``{"L2": .., 
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.drive.backend import BackendKind, DriveBackend
@@ -16,6 +18,7 @@ from app.drive.motion import Motion
 from app.drive.protocol import DriveTelemetry
 from app.drive.state_machine import DriveState
 from app.drive.status_words import DriveStatus
+from app.link.protocol import LinkInfo
 from app.runs.models import RunInfo, RunState
 from app.runs.snapshot import Cadence, Snapshot
 
@@ -187,13 +190,28 @@ class DriveBackendOut(_Out):
         )
 
 
+class DriveLinkOut(_Out):
+    """Where the drive's cycle runs: a process of its own (the console's default) or the
+    console's own thread (tests), and whether it is up (docs/drive.md)."""
+
+    model_config = ConfigDict(frozen=True, from_attributes=True)
+
+    runs_in: Literal["process", "thread"]
+    paced: bool = Field(description="The link keeps the wall-clock slots itself")
+    pid: int | None = Field(description="The link process's id; null: the console's own thread")
+    starts: int = Field(ge=1, description="Link processes started: 1, plus one per restart")
+    lost: str | None = Field(description="Why the link is down while it restarts; null: up")
+
+
 class DriveOut(DriveTelemetryOut):
     """Every drive route's answer: the telemetry, the emergency-stop latch (kept by the
-    dispatcher: enable is refused until POST /drive/reset), the state in words, the backend."""
+    dispatcher: enable is refused until POST /drive/reset), the state in words, the backend
+    and the link that carries its cycle."""
 
     estop_latched_at: str | None
     status: DriveStatusOut
     backend: DriveBackendOut
+    link: DriveLinkOut
 
     @classmethod
     def answer(
@@ -202,6 +220,7 @@ class DriveOut(DriveTelemetryOut):
         latched_at: str | None,
         status: DriveStatus,
         backend: DriveBackend,
+        link: LinkInfo,
     ) -> DriveOut:
         return cls.model_validate(
             {
@@ -209,6 +228,7 @@ class DriveOut(DriveTelemetryOut):
                 "estop_latched_at": latched_at,
                 "status": DriveStatusOut.of(status),
                 "backend": DriveBackendOut.of(backend),
+                "link": DriveLinkOut.model_validate(link),
             }
         )
 

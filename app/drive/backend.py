@@ -37,6 +37,6 @@ class DriveBackend:
 
 SIMULATED = DriveBackend(
     kind="simulated",
-    description="simulated drive (the winch physics in the console's own process)",
+    description="simulated drive (the winch physics, in software: no hardware)",
     fault_injection=True,
 )

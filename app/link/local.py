@@ -11,6 +11,7 @@ from collections.abc import Callable
 from app.drive.protocol import Drive, DriveEvent
 from app.link.cycle import Cycle
 from app.link.messages import Chunk, Setpoints, StreamOpened
+from app.link.protocol import LinkInfo
 
 
 class LocalLink:
@@ -28,6 +29,9 @@ class LocalLink:
         self._cycle = Cycle(
             drive, tick_s, lookahead_s, wall_clock=wall_clock, count_starvation=count_starvation
         )
+
+    def info(self) -> LinkInfo:
+        return LinkInfo(runs_in="thread", paced=False, pid=None, starts=1, lost=None)
 
     @property
     def drive(self) -> Drive:

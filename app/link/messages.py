@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from app.drive.backend import DriveBackend
 from app.drive.protocol import DriveTelemetry, DriveTrace
 
 
@@ -70,6 +71,7 @@ class Failed:
 @dataclass(frozen=True)
 class Ready:
     telemetry: DriveTelemetry
+    backend: DriveBackend
     has_fault_injector: bool  # a simulated drive (or the CANopen twin) takes injections
 
 

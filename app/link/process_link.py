@@ -41,6 +41,7 @@ from app.link.messages import (
     Setpoints,
     StreamOpened,
 )
+from app.link.protocol import LinkInfo
 from app.link.serve import serve_link
 
 log = logging.getLogger("cdpr.link")
@@ -93,6 +94,7 @@ class ProcessLink:
         self.process, self._conn = process, ours
         self.telemetry: DriveTelemetry = first.telemetry
         self.has_fault_injector = first.has_fault_injector
+        self.last_backend = first.backend
         self.lost: str | None = None
         self._replies: queue.Queue[object] = queue.Queue()
         self._chunks: queue.Queue[object] = queue.Queue()
@@ -204,6 +206,15 @@ class ProcessLink:
 
     # --- the Link protocol (app/link/protocol.py) ------------------------------------
 
+    def info(self) -> LinkInfo:
+        return LinkInfo(
+            runs_in="process",
+            paced=self.paces,
+            pid=self.process.pid,
+            starts=self.starts,
+            lost=self.lost,
+        )
+
     @property
     def drive(self) -> LinkedDrive:
         return self._drive
@@ -266,7 +277,13 @@ class LinkedDrive:
         return self._link.telemetry
 
     def backend(self) -> DriveBackend:
-        backend: DriveBackend = self._link.call(C.BACKEND)
+        """The drive's own account (a CANopen node's NMT state changes); the last one known
+        while the link restarts."""
+        try:
+            backend: DriveBackend = self._link.call(C.BACKEND)
+        except DriveLinkLostError:
+            return self._link.last_backend
+        self._link.last_backend = backend
         return backend
 
     @property

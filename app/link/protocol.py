@@ -7,13 +7,28 @@ runs it in a process of its own (app/link/process_link.py), the console's defaul
 
 from __future__ import annotations
 
-from typing import Protocol
+from dataclasses import dataclass
+from typing import Literal, Protocol
 
 from app.drive.protocol import Drive, DriveEvent
 from app.link.messages import Chunk, Setpoints, StreamOpened
 
 
+@dataclass(frozen=True)
+class LinkInfo:
+    """Where the drive's cycle runs, for ``GET /api/v1/drive`` and the logs."""
+
+    runs_in: Literal["process", "thread"]
+    paced: bool  # the link keeps the wall-clock slots itself
+    pid: int | None  # the link process's (None: the console's own thread)
+    starts: int  # link processes started: 1, plus one per restart after a death
+    lost: str | None  # why the link is down, while it restarts; None: it is up
+
+
 class Link(Protocol):
+    def info(self) -> LinkInfo:
+        """Where the cycle runs and whether it is up."""
+
     @property
     def drive(self) -> Drive:
         """The drive's commands and its latest telemetry (a stand-in across the process)."""

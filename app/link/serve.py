@@ -94,7 +94,7 @@ def serve_link(
         return
     cycle = Cycle(drive, tick_s, lookahead_s, wall_clock=time.monotonic, count_starvation=paced)
     outbox = _Outbox(conn)
-    outbox.put(Ready(drive.telemetry(), drive.fault_injector is not None))
+    outbox.put(Ready(drive.telemetry(), drive.backend(), drive.fault_injector is not None))
     gc.collect()
     gc.freeze()  # what start-up made is never collected: a full collection stays short
     try:

@@ -54,7 +54,7 @@ def test_get_drive_says_it_is_the_simulator_and_keeps_the_telemetry_json(
     assert answer["estop_latched_at"] is None
     assert answer["backend"] == {
         "kind": "simulated",
-        "description": "simulated drive (the winch physics in the console's own process)",
+        "description": "simulated drive (the winch physics, in software: no hardware)",
         "fault_injection": True,
         "interface": None,
         "channel": None,
@@ -62,6 +62,10 @@ def test_get_drive_says_it_is_the_simulator_and_keeps_the_telemetry_json(
         "nodes": [],
         "twin": False,
     }
+    # The in-process tests run the cycle in the console's thread (tests/support/settings.py).
+    assert answer["link"] == {
+        "runs_in": "thread", "paced": False, "pid": None, "starts": 1, "lost": None
+    }  # fmt: skip
     DriveOut.model_validate(answer)
 
 

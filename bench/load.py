@@ -206,6 +206,14 @@ class Stats:
     offered: int = 0
     behind_schedule_s: list[float] = field(default_factory=list)
     timeline: list[tuple[float, float, str]] = field(default_factory=list)  # start, s, route
+    # The first reply of each distinct error ("route status"), with the request that got it:
+    # a count alone does not say which field the console refused, nor for which mission.
+    first_errors: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def keep_first_error(self, route: str, status: str, request: Any, body: bytes) -> None:
+        key = f"{route} {status}"
+        if key not in self.first_errors:
+            self.first_errors[key] = {"request": request, "reply": _reply_text(body)}
 
 
 @dataclass
@@ -357,6 +365,19 @@ class HttpxHttp:
         pass
 
 
+def _reply_text(body: bytes) -> Any:
+    """A reply body as JSON when it is JSON (problem+json), else its first 2000 characters."""
+    try:
+        return json.loads(body)
+    except ValueError:
+        return body[:2000].decode("utf-8", "replace")
+
+
+def is_error(status: str) -> bool:
+    """Whether a status (or "exception X") counts as an error: not 2xx, not 409 or 412."""
+    return not status.startswith("2") and int_or(status) not in EXPECTED
+
+
 def _json_bytes(value: Any) -> bytes:
     return json.dumps(value, separators=(",", ":")).encode()
 
@@ -431,7 +452,10 @@ class Load:
         stats.latency_s[route].append(took)
         if self.args.timeline is not None:  # the only reader; it costs on every request
             stats.timeline.append((time.monotonic() - took, took, route))
-        stats.statuses[route][str(response.status_code)] += 1
+        status = str(response.status_code)
+        stats.statuses[route][status] += 1
+        if is_error(status):
+            stats.keep_first_error(route, status, {"url": url, **kw}, response.body)
         return response
 
     # --- setup and the run driver ---------------------------------------------------------
@@ -622,9 +646,7 @@ def route_table(stats: Stats, duration_s: float) -> list[dict[str, Any]]:
     for route in sorted(stats.statuses):
         lat = stats.latency_s.get(route, [])
         codes = stats.statuses[route]
-        errors = {
-            c: n for c, n in codes.items() if not c.startswith("2") and int_or(c) not in EXPECTED
-        }
+        errors = {c: n for c, n in codes.items() if is_error(c)}
         rows.append(
             {
                 "route": route,
@@ -737,6 +759,9 @@ def print_report(result: dict[str, Any]) -> None:
         "answered from the plan cache (a mission unchanged since it was last planned)"
     )
     print(f"runs during the test: {result['runs']}")
+    for key, first in result["first_errors"].items():
+        print(f"\nfirst {key}: request {json.dumps(first['request'])}")
+        print(f"  reply {json.dumps(first['reply'])}")
     print("\ntargets:")
     for name, ok in result["targets"].items():
         print(f"  {'met   ' if ok else 'MISSED'} {name}")
@@ -784,7 +809,7 @@ async def run_load(
     for stats in (load.stats, load.driver_stats):
         for codes in stats.statuses.values():
             for code, n in codes.items():
-                if not code.startswith("2") and int_or(code) not in EXPECTED:
+                if is_error(code):
                     errors[code] += n
     sub_figures = [subscriber_figures(s, t0, t1) for s in subs]
     last_cadences = [s["frames"][-1][2] for s in subs if s.get("frames")]
@@ -829,6 +854,7 @@ async def run_load(
             "max_ms": round(max(all_lat, default=0.0) * 1000, 1),
         },
         "errors": dict(errors),
+        "first_errors": {**load.stats.first_errors, **load.driver_stats.first_errors},
         "subscribers_figures": sub_figures,
         "cadence_at_load_start": max(first_cadences, key=lambda c: c["run_ticks"], default={}),
         "cadence": cadence,

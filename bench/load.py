@@ -24,7 +24,8 @@ by the server, by this load generator and by the rest of the machine (they share
 The REST clients speak HTTP/1.1 over one keep-alive connection each, through a minimal
 client here (``--http raw``, the default): httpx2 (``--http httpx2``) costs about 15 times
 the CPU per request, and this process shares the two cores with the server. Figures and
-what they led to are in docs/load.md.
+what they led to are in docs/load.md. ``bench/load_missions.py`` plans every mission this
+bench sends (each version of each), so that none of its errors is a mission of its own.
 
 Loopback only; every loop is bounded by the duration; the server is killed in ``finally``.
 """
@@ -70,6 +71,13 @@ ACTIVE = {"queued", "running", "paused"}
 POOL = 6  # stored missions the clients plan and save, each save a new version
 RECENT_PLANS = 8  # GET /plans/{id} picks among the newest: always in the 16-plan cache
 NEW_NAMES = 40  # names POST /missions picks from: 201 the first time, 409 after
+# Every version of a mission the clients send has its own first dwell, so that it is a new
+# plan: 1 s + 1 ms a version, 1000 of them. Never under 1 s: a dwell is a stop for a picture,
+# and the console refuses one shorter than the camera's exposure (robot camera.exposure_ms,
+# 5 ms) with a 422; the paper's first waypoint has none of its own, and 0 + 1..4 ms was.
+VARIANTS = 1000
+VARIANT_DWELL_S = 1.0
+VARIANT_STEP_S = 0.001
 # Mix of the REST clients' requests (weights): 85 % reads, 5 % plans, 10 % saves.
 MIX = {
     "GET /runs": 15,
@@ -242,8 +250,13 @@ class Shared:
         return self.versions
 
 
+def variant_dwell_s(variant: int) -> float:
+    """The first dwell of a mission's ``variant``: 1 s + 1 ms a variant, mod VARIANTS."""
+    return VARIANT_DWELL_S + VARIANT_STEP_S * (variant % VARIANTS)
+
+
 def pool_mission(i: int, variant: int) -> dict[str, Any]:
-    """A feasible two-defect mission; the variant changes the first dwell (1 s + 1 ms steps),
+    """A feasible two-defect mission; the variant changes the first dwell (variant_dwell_s),
     so every version is a different plan."""
     return {
         "schema_version": 1,
@@ -252,7 +265,7 @@ def pool_mission(i: int, variant: int) -> dict[str, Any]:
             {
                 "x_mm": 400 + 100 * i,
                 "y_mm": 900,
-                "dwell_s": 1.0 + 0.001 * (variant % 1000),
+                "dwell_s": variant_dwell_s(variant),
                 "label": "tube 12",
             },
             {"x_mm": 1300, "y_mm": 1050 - 20 * i, "dwell_s": 2.0, "label": "tube 41"},
@@ -260,6 +273,14 @@ def pool_mission(i: int, variant: int) -> dict[str, Any]:
         "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
         "control_rate_hz": 1000,
     }
+
+
+def paper_version(paper: dict[str, Any], version: int) -> dict[str, Any]:
+    """The paper's mission with variant_dwell_s(version) added to its first dwell: a new
+    plan each version, and a dwell of 1 s or more (the stored first waypoint has none)."""
+    first, *rest = paper["waypoints"]
+    first = {**first, "dwell_s": first.get("dwell_s", 0.0) + variant_dwell_s(version)}
+    return {**paper, "waypoints": [first, *rest]}
 
 
 class Reply:
@@ -411,12 +432,6 @@ class Load:
             self.httpx = httpx.AsyncClient(
                 base_url=base + API, headers=self.headers, limits=limits, timeout=10.0
             )
-
-    def paper_version(self, version: int) -> dict[str, Any]:
-        """The paper's mission with the first dwell lengthened by ``version`` ms (mod 1 s)."""
-        first, *rest = self.paper["waypoints"]
-        first = {**first, "dwell_s": first.get("dwell_s", 0.0) + 0.001 * (version % 1000)}
-        return {**self.paper, "waypoints": [first, *rest]}
 
     def connection(self) -> RawHttp | HttpxHttp:
         conn: RawHttp | HttpxHttp
@@ -573,7 +588,7 @@ class Load:
             if pick < POOL:
                 body: dict[str, Any] = {"mission_name": f"load-{pick}"}
             else:
-                body = {"mission": self.paper_version(shared.next_version())}
+                body = {"mission": paper_version(self.paper, shared.next_version())}
             r = await self.call(s, conn, route, "POST", "/plans", json=body)
             if r is not None and r.status_code == 201:
                 plan_id = r.json()["plan_id"]

@@ -24,7 +24,8 @@ by the server, by this load generator and by the rest of the machine (they share
 The REST clients speak HTTP/1.1 over one keep-alive connection each, through a minimal
 client here (``--http raw``, the default): httpx2 (``--http httpx2``) costs about 15 times
 the CPU per request, and this process shares the two cores with the server. Figures and
-what they led to are in docs/load.md.
+what they led to are in docs/load.md. ``bench/load_missions.py`` plans every mission this
+bench sends (each version of each), so that none of its errors is a mission of its own.
 
 Loopback only; every loop is bounded by the duration; the server is killed in ``finally``.
 """
@@ -70,6 +71,13 @@ ACTIVE = {"queued", "running", "paused"}
 POOL = 6  # stored missions the clients plan and save, each save a new version
 RECENT_PLANS = 8  # GET /plans/{id} picks among the newest: always in the 16-plan cache
 NEW_NAMES = 40  # names POST /missions picks from: 201 the first time, 409 after
+# Every version of a mission the clients send has its own first dwell, so that it is a new
+# plan: 1 s + 1 ms a version, 1000 of them. Never under 1 s: a dwell is a stop for a picture,
+# and the console refuses one shorter than the camera's exposure (robot camera.exposure_ms,
+# 5 ms) with a 422; the paper's first waypoint has none of its own, and 0 + 1..4 ms was.
+VARIANTS = 1000
+VARIANT_DWELL_S = 1.0
+VARIANT_STEP_S = 0.001
 # Mix of the REST clients' requests (weights): 85 % reads, 5 % plans, 10 % saves.
 MIX = {
     "GET /runs": 15,
@@ -206,6 +214,14 @@ class Stats:
     offered: int = 0
     behind_schedule_s: list[float] = field(default_factory=list)
     timeline: list[tuple[float, float, str]] = field(default_factory=list)  # start, s, route
+    # The first reply of each distinct error ("route status"), with the request that got it:
+    # a count alone does not say which field the console refused, nor for which mission.
+    first_errors: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def keep_first_error(self, route: str, status: str, request: Any, body: bytes) -> None:
+        key = f"{route} {status}"
+        if key not in self.first_errors:
+            self.first_errors[key] = {"request": request, "reply": _reply_text(body)}
 
 
 @dataclass
@@ -234,8 +250,13 @@ class Shared:
         return self.versions
 
 
+def variant_dwell_s(variant: int) -> float:
+    """The first dwell of a mission's ``variant``: 1 s + 1 ms a variant, mod VARIANTS."""
+    return VARIANT_DWELL_S + VARIANT_STEP_S * (variant % VARIANTS)
+
+
 def pool_mission(i: int, variant: int) -> dict[str, Any]:
-    """A feasible two-defect mission; the variant changes the first dwell (1 s + 1 ms steps),
+    """A feasible two-defect mission; the variant changes the first dwell (variant_dwell_s),
     so every version is a different plan."""
     return {
         "schema_version": 1,
@@ -244,7 +265,7 @@ def pool_mission(i: int, variant: int) -> dict[str, Any]:
             {
                 "x_mm": 400 + 100 * i,
                 "y_mm": 900,
-                "dwell_s": 1.0 + 0.001 * (variant % 1000),
+                "dwell_s": variant_dwell_s(variant),
                 "label": "tube 12",
             },
             {"x_mm": 1300, "y_mm": 1050 - 20 * i, "dwell_s": 2.0, "label": "tube 41"},
@@ -252,6 +273,14 @@ def pool_mission(i: int, variant: int) -> dict[str, Any]:
         "profile": {"kind": "trapezoid", "v_max_mm_s": 200, "a_max_mm_s2": 400},
         "control_rate_hz": 1000,
     }
+
+
+def paper_version(paper: dict[str, Any], version: int) -> dict[str, Any]:
+    """The paper's mission with variant_dwell_s(version) added to its first dwell: a new
+    plan each version, and a dwell of 1 s or more (the stored first waypoint has none)."""
+    first, *rest = paper["waypoints"]
+    first = {**first, "dwell_s": first.get("dwell_s", 0.0) + variant_dwell_s(version)}
+    return {**paper, "waypoints": [first, *rest]}
 
 
 class Reply:
@@ -357,6 +386,19 @@ class HttpxHttp:
         pass
 
 
+def _reply_text(body: bytes) -> Any:
+    """A reply body as JSON when it is JSON (problem+json), else its first 2000 characters."""
+    try:
+        return json.loads(body)
+    except ValueError:
+        return body[:2000].decode("utf-8", "replace")
+
+
+def is_error(status: str) -> bool:
+    """Whether a status (or "exception X") counts as an error: not 2xx, not 409 or 412."""
+    return not status.startswith("2") and int_or(status) not in EXPECTED
+
+
 def _json_bytes(value: Any) -> bytes:
     return json.dumps(value, separators=(",", ":")).encode()
 
@@ -390,12 +432,6 @@ class Load:
             self.httpx = httpx.AsyncClient(
                 base_url=base + API, headers=self.headers, limits=limits, timeout=10.0
             )
-
-    def paper_version(self, version: int) -> dict[str, Any]:
-        """The paper's mission with the first dwell lengthened by ``version`` ms (mod 1 s)."""
-        first, *rest = self.paper["waypoints"]
-        first = {**first, "dwell_s": first.get("dwell_s", 0.0) + 0.001 * (version % 1000)}
-        return {**self.paper, "waypoints": [first, *rest]}
 
     def connection(self) -> RawHttp | HttpxHttp:
         conn: RawHttp | HttpxHttp
@@ -431,7 +467,10 @@ class Load:
         stats.latency_s[route].append(took)
         if self.args.timeline is not None:  # the only reader; it costs on every request
             stats.timeline.append((time.monotonic() - took, took, route))
-        stats.statuses[route][str(response.status_code)] += 1
+        status = str(response.status_code)
+        stats.statuses[route][status] += 1
+        if is_error(status):
+            stats.keep_first_error(route, status, {"url": url, **kw}, response.body)
         return response
 
     # --- setup and the run driver ---------------------------------------------------------
@@ -549,7 +588,7 @@ class Load:
             if pick < POOL:
                 body: dict[str, Any] = {"mission_name": f"load-{pick}"}
             else:
-                body = {"mission": self.paper_version(shared.next_version())}
+                body = {"mission": paper_version(self.paper, shared.next_version())}
             r = await self.call(s, conn, route, "POST", "/plans", json=body)
             if r is not None and r.status_code == 201:
                 plan_id = r.json()["plan_id"]
@@ -622,9 +661,7 @@ def route_table(stats: Stats, duration_s: float) -> list[dict[str, Any]]:
     for route in sorted(stats.statuses):
         lat = stats.latency_s.get(route, [])
         codes = stats.statuses[route]
-        errors = {
-            c: n for c, n in codes.items() if not c.startswith("2") and int_or(c) not in EXPECTED
-        }
+        errors = {c: n for c, n in codes.items() if is_error(c)}
         rows.append(
             {
                 "route": route,
@@ -737,6 +774,9 @@ def print_report(result: dict[str, Any]) -> None:
         "answered from the plan cache (a mission unchanged since it was last planned)"
     )
     print(f"runs during the test: {result['runs']}")
+    for key, first in result["first_errors"].items():
+        print(f"\nfirst {key}: request {json.dumps(first['request'])}")
+        print(f"  reply {json.dumps(first['reply'])}")
     print("\ntargets:")
     for name, ok in result["targets"].items():
         print(f"  {'met   ' if ok else 'MISSED'} {name}")
@@ -784,7 +824,7 @@ async def run_load(
     for stats in (load.stats, load.driver_stats):
         for codes in stats.statuses.values():
             for code, n in codes.items():
-                if not code.startswith("2") and int_or(code) not in EXPECTED:
+                if is_error(code):
                     errors[code] += n
     sub_figures = [subscriber_figures(s, t0, t1) for s in subs]
     last_cadences = [s["frames"][-1][2] for s in subs if s.get("frames")]
@@ -829,6 +869,7 @@ async def run_load(
             "max_ms": round(max(all_lat, default=0.0) * 1000, 1),
         },
         "errors": dict(errors),
+        "first_errors": {**load.stats.first_errors, **load.driver_stats.first_errors},
         "subscribers_figures": sub_figures,
         "cadence_at_load_start": max(first_cadences, key=lambda c: c["run_ticks"], default={}),
         "cadence": cadence,

@@ -1,6 +1,7 @@
 """The fault matrix: every injectable fault at the start, middle and end of a long segment.
 
-Run: ``.venv/bin/python bench/fault_matrix.py``. Prints docs/fault_matrix.md's tables in
+Run: ``.venv/bin/python bench/fault_matrix.py`` (the drive's cycle in the link process, as
+in the console; ``--link thread``: in this thread). Prints docs/fault_matrix.md's tables in
 Markdown: per case the speed when the cause struck, the detection time and distance, the
 stopping distance measured against the allowed one, the end states, the recorded reason
 and whether the next run completed after the recovery; then the full recorded messages.
@@ -12,6 +13,7 @@ the same figures on every machine; only the wall time varies.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -49,9 +51,18 @@ def row(out: FaultOutcome) -> str:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--link",
+        choices=("thread", "process"),
+        default="process",
+        help="where the drive's cycle runs: the drive link process, as in the console "
+        "(default), or this thread",
+    )
+    link = parser.parse_args().link
     setup = paper_setup()
     started = time.perf_counter()
-    outcomes = [run_case(kind, when, setup) for kind, when in all_cases()]
+    outcomes = [run_case(kind, when, setup, link) for kind, when in all_cases()]
     wall = time.perf_counter() - started
     _, plan, _ = setup
     segment = plan.segments[0]

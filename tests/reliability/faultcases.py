@@ -2,7 +2,9 @@
 
 Shared by ``test_fault_matrix.py`` (which asserts) and ``bench/fault_matrix.py`` (which
 prints docs/fault_matrix.md's table). Everything runs on the simulated clock: the test
-thread ticks the dispatcher itself, so every case is deterministic.
+thread ticks the dispatcher itself, so every case is deterministic. The drive's cycle runs
+in the test's thread (``link="thread"``) or in the drive link process, as in the console
+(``link="process"``, lockstep): the same figures either way.
 
 The run is the paper's mission (missions/paper_example.json) from the home pose: an approach
 leg to (200, 1300) mm, then segment 1, 1600.8 mm to (1800, 1250) mm in 12.006 s (equal
@@ -10,9 +12,10 @@ thirds: accelerating at 50 mm/s^2 for 4 s, cruising at 200 mm/s, decelerating). 
 strikes at 10 %, 50 % or 90 % of that segment's duration ("start": accelerating through
 60 mm/s, "middle": cruising at 200 mm/s, "end": decelerating through 60 mm/s).
 
-What is measured, from the drive's own per-cycle trace (``TracingDrive`` keeps every
-``DriveTrace`` the dispatcher receives). Positions are the platform's, from the winch
-encoders (``drive_position_mm``): the string pots are what some faults corrupt.
+What is measured, from the drive's own per-cycle trace (``TracingDrive`` or
+``TracingLink`` keeps every ``DriveTrace`` the dispatcher receives). Positions are the
+platform's, from the winch encoders (``drive_position_mm``): the string pots are what some
+faults corrupt.
 
 - ``speed_at_fault``: the platform's speed in the last cycle before the cause struck.
 - ``detection``: from the first cycle the cause acted in to the first cycle of the
@@ -31,15 +34,18 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from app.drive import DriveState, DriveTrace, SimulatedDrive
+from app.drive import Drive, DriveState, DriveTrace, SimulatedDrive, SimulatorConfig
 from app.drive.errors import DriveError
 from app.errors import ConflictError
+from app.link.messages import Chunk
+from app.link.process_link import ProcessLink
 from app.runs import Dispatcher, RunState, RunStore
 from app.runs.program import plan_leg
 from cdpr_core import Mission, Plan, RobotConfig, plan_mission
@@ -60,20 +66,43 @@ TOLERANCE_MM = 0.05
 MAX_TICKS = 2000  # 400 s of drive time at 0.2 s per tick: far beyond any run here
 
 
-class TracingDrive(SimulatedDrive):
-    """A SimulatedDrive that keeps every trace ``sync`` returns."""
+LinkKind = Literal["thread", "process"]
+
+
+class Traces:
+    """Every trace the dispatcher received, and one field of them all, end to end."""
+
+    traces: list[DriveTrace]
+
+    def column(self, name: str) -> NDArray[Any]:
+        return np.concatenate([getattr(t, name) for t in self.traces])
+
+
+class TracingDrive(SimulatedDrive, Traces):
+    """A SimulatedDrive that keeps every trace ``sync`` returns (the thread link)."""
 
     def __init__(self, robot: RobotConfig) -> None:
         super().__init__(robot)
-        self.traces: list[DriveTrace] = []
+        self.traces = []
 
     def sync(self, cycles: int) -> DriveTrace:
         trace = super().sync(cycles)
         self.traces.append(trace)
         return trace
 
-    def column(self, name: str) -> NDArray[Any]:
-        return np.concatenate([getattr(t, name) for t in self.traces])
+
+class TracingLink(ProcessLink, Traces):
+    """The drive link process, lockstep, keeping the trace of every chunk it hands back."""
+
+    def __init__(self, robot: RobotConfig) -> None:
+        super().__init__(partial(SimulatedDrive, robot), 0.2, 0.1, paced=False)
+        self.traces = []
+
+    def next_chunk(self, lag_s: float = 0.0) -> Chunk | None:
+        chunk = super().next_chunk(lag_s)
+        if chunk is not None:
+            self.traces.append(chunk.trace)
+        return chunk
 
 
 @dataclass
@@ -161,17 +190,28 @@ def _path_mm(position_mm: NDArray[np.float64]) -> float:
 
 
 def run_case(
-    kind: str, when: str, setup: tuple[RobotConfig, Plan, Plan] | None = None
+    kind: str,
+    when: str,
+    setup: tuple[RobotConfig, Plan, Plan] | None = None,
+    link: LinkKind = "thread",
 ) -> FaultOutcome:
     """Dispatch the paper's plan, strike ``kind`` at ``when`` of segment 1, measure the stop,
     then recover (reset, enable, home as each fault needs) and run the plan again."""
     wall = time.perf_counter()
     robot, plan, approach = setup or paper_setup()
-    sim = drive = TracingDrive(robot)
+    store = RunStore("sqlite://")
+    tracer: Traces
+    if link == "process":
+        tracer = linked = TracingLink(robot)
+        sim: Drive = linked.drive
+        dispatcher = Dispatcher(sim, store, robot, clock="simulated", link=linked)
+    else:
+        tracer = sim = TracingDrive(robot)
+        dispatcher = Dispatcher(sim, store, robot, clock="simulated")
     sim.enable()
     sim.home()
-    store = RunStore("sqlite://")
-    dispatcher = Dispatcher(drive, store, robot, clock="simulated")
+    injector = sim.fault_injector
+    assert injector is not None
     try:
         sample = target_sample(plan, when)
         rate = plan.control_rate_hz
@@ -179,13 +219,16 @@ def run_case(
         # is), then the mission; the drive runs one setpoint per cycle from the next cycle.
         after_s = (approach.t_s.size - 1 + sample) / rate
         t_inject = sim.telemetry().t_s
-        sim.inject_fault(kind, after_s=after_s)
+        injector.inject_fault(kind, after_s=after_s)
         run = dispatcher.dispatch(plan)
         _tick_until_idle(dispatcher)
-        outcome = _measure(kind, when, sample, t_inject + after_s, drive, dispatcher, plan, run)
-        outcome.recovery = _recover(kind, drive, dispatcher, plan)
+        outcome = _measure(
+            kind, when, sample, t_inject + after_s, tracer, sim, dispatcher, plan, run
+        )
+        outcome.recovery = _recover(kind, sim, dispatcher, plan)
     finally:
         dispatcher.stop()
+        dispatcher.link.close()
         store.close()
     outcome.wall_s = time.perf_counter() - wall
     return outcome
@@ -196,12 +239,13 @@ def _measure(
     when: str,
     sample: int,
     t_strike_s: float,
-    drive: TracingDrive,
+    drive: Traces,
+    sim: Drive,
     dispatcher: Dispatcher,
     plan: Plan,
     run: Any,
 ) -> FaultOutcome:
-    sim = drive
+    cfg = SimulatorConfig()  # the simulator's, on either link: SimulatedDrive(robot)'s own
     telemetry = sim.telemetry()
     rate = telemetry.control_rate_hz
     a = telemetry.quick_stop_decel_mm_s2
@@ -222,12 +266,11 @@ def _measure(
     v_peak = float(speed[before:react].max()) if react > before else v_fault
     detection_s = float(t[react - 1] - t[before])
     detection_mm = _path_mm(position[before:react])
-    tuning = sim.config.tuning
+    tuning = cfg.tuning
     lag = (1 - tuning.feed_forward) * v_react / tuning.position_gain_1_s
     braking_allowed = v_react**2 / (2 * a) + lag + TOLERANCE_MM
     allowed = v_peak * detection_s + braking_allowed
     ms = 1.0 / rate
-    cfg = sim.config
     if kind == "power_loss":
         bound = ms
     elif kind in ("slack_cable", "overload"):
@@ -282,9 +325,9 @@ def _measure(
     )
 
 
-def _recover(kind: str, drive: TracingDrive, dispatcher: Dispatcher, plan: Plan) -> Recovery:
+def _recover(kind: str, sim: Drive, dispatcher: Dispatcher, plan: Plan) -> Recovery:
     """Reset, enable, home as the drive asks, then run the plan again to its end."""
-    sim, out = drive, Recovery()
+    out = Recovery()
 
     def refused(step: str, action: Any) -> None:
         try:

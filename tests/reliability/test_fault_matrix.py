@@ -22,6 +22,7 @@ from .faultcases import (
     TOLERANCE_MM,
     WHEN,
     FaultOutcome,
+    LinkKind,
     all_cases,
     paper_setup,
     run_case,
@@ -63,11 +64,13 @@ def test_the_matrix_covers_every_injectable_fault() -> None:
     assert len(all_cases()) == 21
 
 
+@pytest.mark.parametrize("link", ["thread", "process"])
 @pytest.mark.parametrize(("kind", "when"), all_cases())
 def test_a_fault_stops_the_run_within_the_stopping_distance_and_recovers(
-    setup: Setup, kind: str, when: str
+    setup: Setup, kind: str, when: str, link: LinkKind
 ) -> None:
-    out = run_case(kind, when, setup)
+    """On either link: the drive's cycle in this thread, or in the link process."""
+    out = run_case(kind, when, setup, link)
     # The cause struck where it was aimed (the platform lags its plan by the servo lag).
     assert out.strike_offset_mm < 1.0
     assert out.speed_at_fault_mm_s > (150.0 if when == "middle" else 40.0)

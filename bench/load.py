@@ -27,6 +27,9 @@ the CPU per request, and this process shares the two cores with the server. Figu
 what they led to are in docs/load.md. ``bench/load_missions.py`` plans every mission this
 bench sends (each version of each), so that none of its errors is a mission of its own.
 
+``--hog`` keeps core 0 busy with a spinning process throughout; ``--drive-link thread`` runs
+the drive's cycle in the console's interpreter, as before the link process (docs/load.md).
+
 Loopback only; every loop is bounded by the duration; the server is killed in ``finally``.
 """
 
@@ -37,6 +40,7 @@ import asyncio
 import contextlib
 import itertools
 import json
+import math
 import os
 import random
 import resource
@@ -100,15 +104,20 @@ READS = (
 TARGET_READ_P99_S = 0.100
 TARGET_FRAME_HZ = 20.0
 TARGET_GAP_S = 0.250
+TARGET_TICK_LAG_S = 0.020  # the drive link's own target, with a CPU hog on one core
 
 
 # --- the console subprocess -----------------------------------------------------------------
 
 
-def start_console(workdir: Path, token: str, plan_workers: int | None) -> ConsoleProcess:
+def start_console(
+    workdir: Path, token: str, plan_workers: int | None, drive_link: str | None = None
+) -> ConsoleProcess:
     """The console on its defaults (the shell's own CDPR_* settings dropped): `python -m
     app`, as `make run` starts it, with the HTTP guard and the file limit raised."""
     settings = {} if plan_workers is None else {"CDPR_PLAN_WORKERS": str(plan_workers)}
+    if drive_link is not None:
+        settings["CDPR_DRIVE_LINK"] = drive_link
     python = ROOT / ".venv" / "bin" / "python"
     return console_process.start_console(
         ConsoleFolders.create(workdir),
@@ -122,6 +131,14 @@ def start_console(workdir: Path, token: str, plan_workers: int | None) -> Consol
 
 
 # --- CPU and load figures ---------------------------------------------------------------------
+
+HOG = "import os\nos.sched_setaffinity(0, {0})\nwhile True:\n    pass\n"
+
+
+def start_hog() -> subprocess.Popen[bytes]:
+    """A process that keeps core 0 busy for the whole bench (``--hog``): what a virus scan,
+    a backup or a second console does to a plant PC. It counts as "other processes"."""
+    return subprocess.Popen([sys.executable, "-c", HOG])
 
 
 def proc_cpu_s(pid: int) -> float:
@@ -716,7 +733,8 @@ def print_report(result: dict[str, Any]) -> None:
     print(
         f"\nload: {result['clients']} REST clients at {result['rate_hz']} Hz each, "
         f"{result['subscribers']} telemetry subscribers, {result['duration_s']} s "
-        f"({result['http']} HTTP client)"
+        f"({result['http']} HTTP client); drive link: {result['drive_link']}"
+        + ("; a CPU hog spins on core 0" if result["hog"] else "")
     )
     print(
         f"machine: {result['machine']['cores']} cores, load average before "
@@ -725,7 +743,7 @@ def print_report(result: dict[str, Any]) -> None:
     )
     cpu = result["cpu"]
     print(
-        f"cpu (cores busy): server {cpu['server_cores']}, its plan worker "
+        f"cpu (cores busy): server {cpu['server_cores']}, its plan worker and drive link "
         f"{cpu['server_children_cores']}, load generator "
         f"{cpu['load_generator_cores']}, other processes {cpu['other_processes_cores']}, "
         f"machine {cpu['machine_busy_cores']} of {cpu['cores']}; CPU pressure (some) "
@@ -839,6 +857,8 @@ async def run_load(
     result: dict[str, Any] = {
         "command": " ".join(sys.argv),
         "http": args.http,
+        "hog": bool(args.hog),
+        "drive_link": args.drive_link or "process (default)",
         "clients": args.clients,
         "rate_hz": args.rate_hz,
         "subscribers": args.subscribers,
@@ -893,6 +913,11 @@ async def run_load(
         f"{lookahead * 1000:g} ms lookahead)": bool(cadence)
         and cadence["buffer_underrun_cycles"] == 0
         and cadence["max_tick_lag_s"] < lookahead,
+        f"worst tick lag at most {TARGET_TICK_LAG_S * 1000:g} ms, 0 dry cycles "
+        f"(worst {cadence.get('max_tick_lag_s', math.nan) * 1000:.1f} ms"
+        f"{', CPU hog on core 0' if args.hog else ''})": bool(cadence)
+        and cadence["buffer_underrun_cycles"] == 0
+        and cadence["max_tick_lag_s"] <= TARGET_TICK_LAG_S,
     }
     return result
 
@@ -921,6 +946,15 @@ def main() -> None:
         help="the console's CDPR_PLAN_WORKERS (default: its own default, 1; 0 plans in the "
         "request's thread)",
     )
+    parser.add_argument(
+        "--hog", action="store_true", help="keep core 0 busy with a spinning process throughout"
+    )
+    parser.add_argument(
+        "--drive-link",
+        choices=("process", "thread"),
+        help="the console's CDPR_DRIVE_LINK (default: its own, process; thread: the drive's "
+        "cycle in the console's interpreter, as before the link process)",
+    )
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--keep", action="store_true", help="keep the temporary folder (logs)")
     parser.add_argument("--timeline", type=Path, help="write every request's start and latency")
@@ -941,7 +975,8 @@ def main() -> None:
         parser.error("duration 1..600 s, clients 1..200, subscribers 0..50, rate 0..100 Hz")
     token = secrets.token_urlsafe(24)
     workdir = Path(tempfile.mkdtemp(prefix="cdpr-load-"))
-    console = start_console(workdir, token, args.plan_workers)
+    hog = start_hog() if args.hog else None
+    console = start_console(workdir, token, args.plan_workers, args.drive_link)
     proc, port, log_path = console.process, console.port, console.log_path
     profiler: subprocess.Popen[bytes] | None = None
     try:
@@ -986,6 +1021,9 @@ def main() -> None:
             profiler.kill()
             profiler.wait(5)
         console.stop()
+        if hog is not None:
+            hog.kill()
+            hog.wait(5)
         if args.keep:
             print(f"kept {workdir}")
         else:

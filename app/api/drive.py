@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import anyio
 from fastapi import APIRouter, status
+from fastapi.concurrency import run_in_threadpool
 
 from app.api.deps import OperatorWho, ServicesDep, Viewer, ViewerWho
 from app.api.drive_models import DriveOut, EstopAccepted
@@ -15,6 +17,7 @@ from app.drive.status_words import drive_status
 from app.services import Services
 
 router = APIRouter(tags=["drive"])
+_ESTOP_THREADS = anyio.CapacityLimiter(2)  # the emergency stop never queues behind requests
 ERRORS: dict[int | str, dict[str, Any]] = {
     code: {"model": Problem} for code in (401, 403, 409, 422)
 }
@@ -36,11 +39,14 @@ def _answer(services: Services) -> DriveOut:
     summary="Emergency stop: accepted in every state, from any authenticated client",
     responses=ERRORS,
 )
-def emergency_stop(services: ServicesDep, who: ViewerWho) -> EstopAccepted:
+async def emergency_stop(services: ServicesDep, who: ViewerWho) -> EstopAccepted:
     # Deliberately open to the viewer role: whoever can see the robot may stop it.
-    services.dispatcher.emergency_stop()
-    services.findings.store.record_action(who.name, "estop", "drive")  # after: stop first
-    return EstopAccepted(accepted=True, drive=_answer(services))
+    # On threads of its own: the request threads may all be busy (32 clients planning
+    # held them for 0.35-0.53 s before the stop reached the drive, docs/crash_restart.md).
+    await anyio.to_thread.run_sync(services.dispatcher.emergency_stop, limiter=_ESTOP_THREADS)
+    # After: stop first.
+    await run_in_threadpool(services.findings.store.record_action, who.name, "estop", "drive")
+    return EstopAccepted(accepted=True, drive=await run_in_threadpool(_answer, services))
 
 
 @router.get(

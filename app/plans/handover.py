@@ -6,8 +6,10 @@ Here the worker writes the arrays, raw, into a file the console named, and only 
 so in a few bytes on the pipe: a reply always means a complete file, and a worker that
 dies before it replies leaves a file the console knows the name of and deletes.
 
-Layout: an 8-byte little-endian length, then a pickle of the plan with its arrays emptied
-and a list of (field, dtype, shape, offset), then each array's bytes at its offset.
+Layout: an 8-byte little-endian length, then a pickle of the plan with its arrays emptied,
+a list of (field, dtype, shape, offset) and what the worker already computed of the plan's
+cached properties (its settle prediction: 11-17 ms of numpy that the console's interpreter
+then never runs), then each array's bytes at its offset.
 """
 
 from __future__ import annotations
@@ -41,13 +43,15 @@ def write_plan(plan: Plan, path: Path) -> None:
     }
     empty: dict[str, Any] = {name: np.empty(0) for name in arrays}
     rest = dataclasses.replace(plan, **empty)
+    fields = {f.name for f in dataclasses.fields(plan)}
+    cached = {k: v for k, v in vars(plan).items() if k not in fields}  # cached_property values
     specs: list[tuple[str, str, tuple[int, ...], int]] = []
-    header = pickle.dumps((rest, specs))  # sized once to place the arrays after it
+    header = pickle.dumps((rest, specs, cached))  # sized once to place the arrays after it
     offset = _aligned(8 + len(header) + 64 * len(arrays) + 4096)
     for name, array in arrays.items():
         specs.append((name, array.dtype.str, array.shape, offset))
         offset = _aligned(offset + array.nbytes)
-    header = pickle.dumps((rest, specs))
+    header = pickle.dumps((rest, specs, cached))
     if 8 + len(header) > specs[0][3]:
         raise HandoverError("the plan's header outgrew the room left for it")
     with path.open("xb") as out:
@@ -63,7 +67,7 @@ def read_plan(path: Path) -> Plan:
     try:
         with path.open("rb") as source:
             size = int.from_bytes(source.read(8), "little")
-            rest, specs = pickle.loads(source.read(size))
+            rest, specs, cached = pickle.loads(source.read(size))
             arrays: dict[str, Any] = {}
             for name, dtype, shape, start in specs:
                 array = np.empty(shape, dtype=np.dtype(dtype))
@@ -74,6 +78,7 @@ def read_plan(path: Path) -> Plan:
     except (OSError, EOFError, pickle.UnpicklingError) as exc:
         raise HandoverError(f"the result file cannot be read: {exc}") from exc
     plan: Plan = dataclasses.replace(rest, **arrays)
+    vars(plan).update(cached)  # what the worker computed of its cached properties
     return plan
 
 

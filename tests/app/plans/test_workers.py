@@ -58,6 +58,14 @@ def test_a_worker_plan_is_the_in_process_plan(workers: PlanWorkers) -> None:
     assert there.mission == PAPER
 
 
+def test_a_worker_plan_comes_with_its_settle_prediction_computed_in_the_worker(
+    workers: PlanWorkers,
+) -> None:
+    there = workers.plan(PAPER)
+    assert "settle" in vars(there)  # carried over: the console computes none of it
+    assert there.summary()["settle"] == plan_mission(PAPER, ROBOT).summary()["settle"]
+
+
 def test_the_settle_comparison_runs_in_the_worker_as_in_process(workers: PlanWorkers) -> None:
     """The dozen plans of "fastest to a sharp picture" stay off the console's interpreter."""
     plan = plan_mission(mission([(600, 800), (900, 900), (1200, 800)]), ROBOT)

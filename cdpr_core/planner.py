@@ -19,6 +19,7 @@ reads the plan between its samples, as ruckig's trajectory does.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -202,7 +203,14 @@ class Plan:
         return predict_settle(self)
 
     def summary(self) -> dict[str, Any]:
-        """A JSON-friendly overview: duration, peaks, margins, segments, warnings, violations."""
+        """A JSON-friendly overview: duration, peaks, margins, segments, warnings, violations.
+
+        Computed once a plan (2.5 ms of reductions over the paper's 38,659 samples, asked
+        for by every GET of the plan); each call gets a copy of its own to change."""
+        return copy.deepcopy(self._summary)
+
+    @cached_property
+    def _summary(self) -> dict[str, Any]:
         speed, accel = np.abs(self.cable_speed_mm_s), np.abs(self.cable_accel_mm_s2)
         margin = tension_margin_n(self.robot, self.tension_n)
         profile = self.mission.profile

@@ -25,12 +25,15 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 
 def _answer(services: Services) -> DriveOut:
     drive: Drive = services.drive
-    backend = drive.backend()  # first: it waits for a link that is restarting
+    # The link first: once it says a new link is up, the telemetry read after is the new
+    # drive's (a new link's telemetry is set before its start is counted).
+    link = services.dispatcher.link.info()
+    backend = drive.backend()
     telemetry = drive.telemetry()
     # Latched in the dispatcher, not the drive: enable is refused until POST /drive/reset.
     latched: str | None = services.dispatcher.estop_latched_at
     status = drive_status(telemetry, latched)
-    return DriveOut.answer(telemetry, latched, status, backend, services.dispatcher.link.info())
+    return DriveOut.answer(telemetry, latched, status, backend, link)
 
 
 @router.post(

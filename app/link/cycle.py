@@ -50,6 +50,7 @@ class Cycle:
         self._stream: _Stream | None = None
         self._streams_opened = 0
         self.next_chunk = 0  # the number of the chunk the next step makes
+        self._backend = drive.backend()  # the last one a chunk carried
         # Feeding and opening or closing the stream exclude each other: once close_stream
         # returns, nothing more of the stream reaches the drive (a pause halts after it).
         self._lock = threading.Lock()
@@ -98,6 +99,8 @@ class Cycle:
             number, self.next_chunk = self.next_chunk, self.next_chunk + 1
         cycles = max(1, round(self.tick_s * self.drive.telemetry().control_rate_hz))
         trace = self.drive.sync(cycles)
+        backend = self.drive.backend()
+        changed, self._backend = backend != self._backend, backend
         chunk = Chunk(
             number=number,
             trace=trace,
@@ -106,6 +109,7 @@ class Cycle:
             lag_s=lag_s,
             underrun_ticks=self._starvation.underrun_ticks,
             starved_s=self._starvation.starved_s,
+            backend=backend if changed else None,
         )
         return chunk
 

@@ -89,9 +89,11 @@ class Chunk:
     """One tick of the link: what the drive measured (``trace``) and how the tick went.
 
     ``stream_id`` is the open stream's (0: none has been opened) and ``stream_ended`` whether
-    its last setpoint has been sent. ``lag_s``: how late the tick started behind its
-    wall-clock slot (0 in lockstep). ``underrun_ticks`` / ``starved_s``: the link's totals of
-    feeds a wall-clock drive would have waited for (app/link/wall_clock.py).
+    its last setpoint has been sent. ``backend``: the drive's account of itself when it
+    changed since the last chunk (a CANopen node's NMT state), else None. ``lag_s``: how
+    late the tick started behind its wall-clock slot (0 in lockstep). ``underrun_ticks`` /
+    ``starved_s``: the link's totals of feeds a wall-clock drive would have waited for
+    (app/link/wall_clock.py).
     """
 
     number: int
@@ -101,6 +103,7 @@ class Chunk:
     lag_s: float
     underrun_ticks: int
     starved_s: float
+    backend: DriveBackend | None = None
 
 
 Setpoints = NDArray[np.float64]  # (n, 2) mm: L2, L3 per cycle

@@ -135,6 +135,8 @@ class ProcessLink:
                 break
             if isinstance(message, Chunk):
                 self.telemetry = message.trace.telemetry
+                if message.backend is not None:
+                    self.last_backend = message.backend
                 chunks.put(message)
             else:
                 if isinstance(message, Reply):
@@ -277,14 +279,10 @@ class LinkedDrive:
         return self._link.telemetry
 
     def backend(self) -> DriveBackend:
-        """The drive's own account (a CANopen node's NMT state changes); the last one known
-        while the link restarts."""
-        try:
-            backend: DriveBackend = self._link.call(C.BACKEND)
-        except DriveLinkLostError:
-            return self._link.last_backend
-        self._link.last_backend = backend
-        return backend
+        """The drive's own account, as the link last sent it: at its start, then in every
+        chunk after a change (a CANopen node's NMT state). Asked of no one: GET /drive
+        reads it 50 times a second under load."""
+        return self._link.last_backend
 
     @property
     def fault_injector(self) -> LinkedFaultInjector | None:

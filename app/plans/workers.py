@@ -152,7 +152,9 @@ def _answer(
         plan, kind = exc.plan, "infeasible"
     except Exception as exc:  # noqa: BLE001  (re-raised in the console, as in-process)
         return "error", exc
-    _ = plan.settle  # computed here and carried over: not in the console's interpreter
+    # Computed here and carried over with the arrays: not in the console's interpreter
+    # (the summary holds the settle prediction, 11-17 ms for the paper's mission).
+    _ = plan.summary()
     try:
         write_plan(plan, path)
     except OSError as exc:  # a full temp folder, say: the console reports it in words

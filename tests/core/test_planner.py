@@ -159,6 +159,16 @@ def test_plan_id_is_a_content_hash(paper_mission) -> None:
     assert plan_mission(paper_mission, RobotConfig(notes="x")).plan_id == a.plan_id
 
 
+def test_the_summary_is_computed_once_and_each_caller_gets_its_own_copy(paper_mission) -> None:
+    plan = plan_mission(paper_mission)
+    first = plan.summary()
+    first["segments"].clear()  # a caller changes its copy (the API pops the segments)
+    first["duration_s"] = -1.0
+    again = plan.summary()
+    assert again["duration_s"] == plan.duration_s and len(again["segments"]) == len(plan.segments)
+    assert again == plan_mission(paper_mission).summary()
+
+
 def test_infeasible_mission_reports_every_violation_in_words() -> None:
     points = [(1000, 800), (1000, 1460), (50, 700)]  # near the top edge, then outside the margin
     with pytest.raises(PlanningError) as info:

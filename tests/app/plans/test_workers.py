@@ -58,11 +58,11 @@ def test_a_worker_plan_is_the_in_process_plan(workers: PlanWorkers) -> None:
     assert there.mission == PAPER
 
 
-def test_a_worker_plan_comes_with_its_settle_prediction_computed_in_the_worker(
+def test_a_worker_plan_comes_with_its_summary_and_settle_computed_in_the_worker(
     workers: PlanWorkers,
 ) -> None:
     there = workers.plan(PAPER)
-    assert "settle" in vars(there)  # carried over: the console computes none of it
+    assert {"settle", "_summary"} <= set(vars(there))  # carried over: none computed here
     assert there.summary()["settle"] == plan_mission(PAPER, ROBOT).summary()["settle"]
 
 

@@ -73,7 +73,7 @@ API = "/api/v1"
 EXPECTED = {409, 412}  # a duplicate mission name, a version someone else changed first
 ACTIVE = {"queued", "running", "paused"}
 POOL = 6  # stored missions the clients plan and save, each save a new version
-RECENT_PLANS = 8  # GET /plans/{id} picks among the newest: always in the 16-plan cache
+RECENT_PLANS = 8  # GET /plans/{id} picks among the 8 most recently planned: in the 16-plan cache
 NEW_NAMES = 40  # names POST /missions picks from: 201 the first time, 409 after
 # Every version of a mission the clients send has its own first dwell, so that it is a new
 # plan: 1 s + 1 ms a version, 1000 of them. Never under 1 s: a dwell is a stop for a picture,
@@ -246,7 +246,7 @@ class Shared:
     """What the clients know: run ids, plan ids, mission versions (for If-Match)."""
 
     run_ids: list[str] = field(default_factory=list)
-    plan_ids: list[str] = field(default_factory=list)  # in the order they were made
+    plan_ids: list[str] = field(default_factory=list)  # in the order they were last planned
     plan_ids_seen: set[str] = field(default_factory=set)
     paper_plan_id: str = ""
     versions: int = 0  # every save and every inline plan of the paper's mission takes the next
@@ -255,8 +255,13 @@ class Shared:
     runs: list[dict[str, Any]] = field(default_factory=list)  # the runs that ended
 
     def add_plan(self, plan_id: str) -> bool:
-        """Remember ``plan_id``; whether it is new."""
+        """Remember ``plan_id`` as the most recently planned (the console's plan cache keeps
+        the 16 most recently used: a mission planned again is used again); whether it is
+        new. Kept in first-seen order, a re-planned old plan was left behind and evicted
+        plans could be picked: 1..6 x 404 on GET /plans/{id} in some runs."""
         if plan_id in self.plan_ids_seen:
+            self.plan_ids.remove(plan_id)
+            self.plan_ids.append(plan_id)
             return False
         self.plan_ids_seen.add(plan_id)
         self.plan_ids.append(plan_id)

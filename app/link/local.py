@@ -6,8 +6,6 @@ once), and so does any dispatcher built around a drive object a test hands in.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from app.drive.protocol import Drive, DriveEvent
 from app.link.cycle import Cycle
 from app.link.messages import Chunk, Setpoints, StreamOpened
@@ -17,18 +15,8 @@ from app.link.protocol import LinkInfo
 class LocalLink:
     paces = False
 
-    def __init__(
-        self,
-        drive: Drive,
-        tick_s: float,
-        lookahead_s: float,
-        *,
-        wall_clock: Callable[[], float],
-        count_starvation: bool,
-    ) -> None:
-        self._cycle = Cycle(
-            drive, tick_s, lookahead_s, wall_clock=wall_clock, count_starvation=count_starvation
-        )
+    def __init__(self, cycle: Cycle) -> None:
+        self._cycle = cycle
 
     def info(self) -> LinkInfo:
         return LinkInfo(runs_in="thread", paced=False, pid=None, starts=1, lost=None)

@@ -56,6 +56,7 @@ from app.drive.protocol import Drive, DriveEvent, DriveTelemetry, DriveTrace
 from app.drive.state_machine import POWERED, DriveState
 from app.drive.status_words import drive_status
 from app.errors import ConflictError
+from app.link.cycle import Cycle
 from app.link.local import LocalLink
 from app.link.messages import Chunk
 from app.link.protocol import Link
@@ -181,11 +182,13 @@ class Dispatcher:
         self.release_wait_s = release_wait_s
         # ``link``: the console's (its drive is ``drive``); else the drive's cycle runs here.
         self.link: Link = link or LocalLink(
-            drive,
-            self.tick_s,
-            lookahead_s,
-            wall_clock=wall_clock,  # for the wall-clock starvation count (realtime)
-            count_starvation=clock == "realtime",
+            Cycle(
+                drive,
+                self.tick_s,
+                lookahead_s,
+                wall_clock=wall_clock,  # for the wall-clock starvation count (realtime)
+                count_starvation=clock == "realtime",
+            )
         )
         self.drive = self.link.drive
         self.cameras = cameras  # the camera's pictures at each dwell (app/runs/captures.py)

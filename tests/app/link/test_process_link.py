@@ -16,6 +16,7 @@ from typing import Any
 import pytest
 
 from app.drive import DriveState, SimulatedDrive
+from app.drive.build import build_drive
 from app.drive.canopen.errors import CanopenConfigError
 from app.drive.errors import DriveLinkLostError
 from app.link.process_link import ProcessLink
@@ -170,3 +171,24 @@ def test_a_bad_drive_setting_is_refused_by_the_link_process_before_anything_star
         build_services(settings)
     assert _links_alive() == []  # the link ended with its refusal: nothing half-started
     assert not (settings.data_dir / "runs.sqlite3").exists()  # built after the drive
+
+
+def test_a_run_over_canopen_in_the_link_process_completes(
+    tmp_path: Path, robot: RobotConfig, short_plan: Plan, stores: list[RunStore]
+) -> None:
+    """The master, its twin and the virtual bus live in the link process (lockstep)."""
+    settings = console_settings(
+        tmp_path, drive="canopen", can_channel=f"link-test-{os.getpid()}-{time.monotonic_ns()}"
+    )
+    link = ProcessLink(partial(build_drive, settings, robot), 0.2, 0.1, paced=False)
+    dispatcher = Dispatcher(link.drive, stores[0], robot, clock="simulated", link=link)
+    try:
+        backend = link.drive.backend()
+        assert backend.kind == "canopen" and backend.twin
+        assert [n.nmt_state for n in backend.nodes] == ["OPERATIONAL", "OPERATIONAL"]
+        state, rows, _ = _run_to_the_end(dispatcher, short_plan)
+    finally:
+        dispatcher.stop()
+        link.close()
+    assert state.startswith("completed: completed: final position error 0.0"), state
+    assert len(rows) > 50

@@ -295,6 +295,9 @@ class Dispatcher:
                 approach = plan_leg(self.robot, plan.mission, np.asarray(here), start, "approach")
                 pieces.append(Piece(approach, "approach", 1, approach.t_s.size))
             pieces.append(Piece(plan, "mission", 0, plan.t_s.size))
+            # What the drive did before now (an enable, a home) is not part of this run;
+            # asked of the link before anything is stored (a lost link stores nothing).
+            events, first_chunk = self.link.take_events()
             run = _Run(
                 run_id=uuid.uuid4().hex,
                 plan=plan,
@@ -302,6 +305,7 @@ class Dispatcher:
                 decel_mm_s2=self._stop_decel(pieces),
                 stream=StreamPosition(Program(pieces)),
                 recording=Recording({d["sample"]: d for d in _defects(plan)}, plan.t_s.size),
+                first_chunk=first_chunk,
             )
             self.store.create_run(
                 run.info(), plan.summary(), plan.mission.to_json(), _defects(plan), continues
@@ -317,8 +321,6 @@ class Dispatcher:
                 f"queued plan {plan.plan_id} ({plan.mission.name}){approach_words}",
                 {"state": str(R.QUEUED), "approach_mm": distance if len(pieces) > 1 else 0.0},
             )
-            # What the drive did before now (an enable, a home) is not part of this run.
-            events, run.first_chunk = self.link.take_events()
             self._log_unowned(events)
             self._active = run
             self._changed.notify_all()
@@ -361,11 +363,13 @@ class Dispatcher:
         enable and dispatch are refused until ``fault_reset`` acknowledges it."""
         with self._lock:
             run = self._active
-            self.link.close_stream()
-            self.drive.quick_stop("emergency stop")
+            # Latched first: a stop that cannot reach the drive (its link is restarting,
+            # DriveLinkLostError) still keeps the next drive from being enabled.
             if self._estop_latched_at is None:
                 self._estop_latched_at = utc_now()
                 log.warning("emergency stop latched")
+            self.link.close_stream()
+            self.drive.quick_stop("emergency stop")
             if run is not None and run.state in ACTIVE_STATES:
                 self._stop_run(run, R.ABORTED, "emergency stop")
             elif run is not None:

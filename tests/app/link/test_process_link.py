@@ -19,6 +19,7 @@ from app.drive import DriveState, SimulatedDrive
 from app.drive.build import build_drive
 from app.drive.canopen.errors import CanopenConfigError
 from app.drive.errors import DriveLinkLostError
+from app.errors import ConflictError
 from app.link.process_link import ProcessLink
 from app.main import build_services
 from app.runs import Dispatcher, RunState, RunStore
@@ -192,3 +193,40 @@ def test_a_run_over_canopen_in_the_link_process_completes(
         link.close()
     assert state.startswith("completed: completed: final position error 0.0"), state
     assert len(rows) > 50
+
+
+def test_while_the_link_is_down_a_dispatch_stores_nothing_and_an_estop_still_latches(
+    robot: RobotConfig, short_plan: Plan, stores: list[RunStore]
+) -> None:
+    dispatcher = _linked(robot, stores[0], paced=False)  # lockstep: the test ticks
+    try:
+        dispatcher.enable()
+        dispatcher.home()
+        pid = dispatcher.link.info().pid
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while dispatcher.link.info().lost is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        with pytest.raises(DriveLinkLostError, match="exit code -9"):
+            dispatcher.dispatch(short_plan)  # the telemetry it last had says ready
+        assert stores[0].list_runs() == []  # no run left queued for a drive that is gone
+        with pytest.raises(DriveLinkLostError):
+            dispatcher.emergency_stop()
+        assert dispatcher.estop_latched_at is not None  # latched all the same
+        dispatcher.tick()  # the dispatcher sees the lost link and starts a new one
+        assert dispatcher.link.info().starts == 2
+        with pytest.raises(ConflictError, match="still latched"):
+            dispatcher.enable()
+        dispatcher.fault_reset()
+        dispatcher.enable()
+        dispatcher.home()
+        run = dispatcher.dispatch(short_plan)
+        for _ in range(500):
+            if dispatcher.current_run() is None:
+                break
+            dispatcher.tick()
+        assert dispatcher.get_run(run.run_id).state is RunState.COMPLETED
+    finally:
+        dispatcher.stop()
+        dispatcher.link.close()

@@ -62,7 +62,10 @@ class Cycle:
             stream = _Stream(self._streams_opened, np.asarray(setpoints_mm, dtype=np.float64))
             self._stream = stream
             self._starvation.forget()  # the wait before a stream opens starves nothing
-            return StreamOpened(stream.stream_id, self.drive.telemetry().setpoints_received)
+            telemetry = self.drive.telemetry()
+            return StreamOpened(
+                stream.stream_id, telemetry.setpoints_received, telemetry.t_s, self.next_chunk
+            )
 
     def close_stream(self) -> None:
         """Stream nothing more; the dispatcher closes before it halts or stops the drive."""

@@ -77,11 +77,14 @@ class Ready:
 
 @dataclass(frozen=True)
 class StreamOpened:
-    """OPEN_STREAM's answer: the stream's id, and the drive's sequence number of its first
-    setpoint (``StreamPosition.base``)."""
+    """OPEN_STREAM's answer: the stream's id, the drive's sequence number of its first
+    setpoint (``StreamPosition.base``), the drive's time at the opening and the number of
+    the first chunk made after it (the first a run that starts here owns)."""
 
     stream_id: int
     base: int
+    t_s: float
+    next_chunk: int
 
 
 @dataclass(frozen=True)

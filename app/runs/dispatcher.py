@@ -58,7 +58,7 @@ from app.drive.status_words import drive_status
 from app.errors import ConflictError
 from app.link.cycle import Cycle
 from app.link.local import LocalLink
-from app.link.messages import Chunk
+from app.link.messages import Chunk, StreamOpened
 from app.link.protocol import Link
 from app.plant.plan_checks import defect_address, station_moved_words
 from app.runs.captures import CaptureJobs
@@ -117,7 +117,9 @@ class _Run:
     reason: str | None = None
     resume_pending: bool = False
     closing: Closing | None = None  # set when the run ends, while the drive comes to rest
-    first_chunk: int = 0  # the link's chunks before this one hold what came before the run
+    # The link's chunks before this one hold what came before the run: before its dispatch,
+    # then (from its start) before its stream opened.
+    first_chunk: int = 0
 
     def info(self) -> RunInfo:
         return RunInfo(
@@ -670,8 +672,14 @@ class Dispatcher:
                 return  # a pacing link sent nothing for a second: look at the run again
             with self._lock:
                 run = self._active
-                # Chunks the link made before the run was queued are not the run's.
-                owned = run is not None and chunk.number >= run.first_chunk
+                # A run owns the chunks the link made after its start (or after it ended
+                # without one): not those of before, which a paced link may still be
+                # delivering, nor any while it is queued (dispatched during this wait).
+                owned = (
+                    run is not None
+                    and run.state is not R.QUEUED
+                    and chunk.number >= run.first_chunk
+                )
                 self._absorb(chunk, run if owned else None)
         except DriveLinkLostError as exc:
             self._link_lost(exc)
@@ -717,18 +725,22 @@ class Dispatcher:
         try:
             self._check_drive(telemetry)
             self.drive.configure(run.plan.control_rate_hz, run.decel_mm_s2)
-            self._open(run, run.stream.program, telemetry.t_s)
+            opened = self._open(run, run.stream.program)
         except (ConflictError, DriveError, ValueError) as exc:
             self._end(run, R.FAULTED, f"the run could not start: {exc}", Closing.RELEASE)
             return
-        run.recording.t0_s = telemetry.t_s
+        # Record times count from the drive's time at the opening, and the run's chunks from
+        # the first made after it (a paced link's telemetry here may be a tick behind).
+        run.recording.t0_s = opened.t_s
+        run.first_chunk = opened.next_chunk
         run.started_at = utc_now()
         self._set_state(run, R.RUNNING, "started")
 
-    def _open(self, run: _Run, program: Program, t_s: float) -> None:
+    def _open(self, run: _Run, program: Program) -> StreamOpened:
         """Hand ``program`` to the link: it streams it from its next tick on."""
         opened = self.link.open_stream(program.setpoints_mm())
-        run.stream.restart(program, opened.base, t_s, opened.stream_id)
+        run.stream.restart(program, opened.base, opened.t_s, opened.stream_id)
+        return opened
 
     def _resume_at_rest(self, run: _Run) -> None:
         """A resumed run streams the rest once the drive has come to rest from the pause."""
@@ -751,7 +763,7 @@ class Dispatcher:
         here = np.asarray(telemetry.reference_position_mm)
         try:
             rest = stream.program.remainder(stream.last_offset, here, self.robot, run.plan.mission)
-            self._open(run, rest, telemetry.t_s)
+            self._open(run, rest)
         except ConflictError as exc:
             self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
             return

@@ -230,3 +230,27 @@ def test_while_the_link_is_down_a_dispatch_stores_nothing_and_an_estop_still_lat
     finally:
         dispatcher.stop()
         dispatcher.link.close()
+
+
+def test_chunks_a_paced_link_made_before_a_run_started_are_not_the_runs(
+    robot: RobotConfig, short_plan: Plan, stores: list[RunStore]
+) -> None:
+    """A web process that reads late finds a paced link's chunks queued up; those made
+    before the run's stream opened hold nothing of the run (their rows would count from
+    the wrong zero)."""
+    dispatcher = _linked(robot, stores[0], paced=True)
+    dispatcher.start()
+    try:
+        dispatcher.enable()
+        dispatcher.home()
+        with dispatcher._lock:  # the loop waits here with a chunk in hand; more pile up
+            time.sleep(0.3)
+            run = dispatcher.dispatch(short_plan)
+            time.sleep(0.3)  # chunks made after the dispatch, before the run's start
+        assert dispatcher.wait(run.run_id, timeout_s=30).state is RunState.COMPLETED
+        t_s = [row["t_s"] for row in dispatcher.telemetry(run.run_id)]
+        assert len(t_s) > 50
+        assert min(t_s) >= 0.0 and t_s == sorted(t_s)  # in the order written, from zero
+    finally:
+        dispatcher.stop()
+        dispatcher.link.close()

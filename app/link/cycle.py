@@ -81,12 +81,10 @@ class Cycle:
             return self.close_stream()
         if command is DriveCommand.STOP:
             return None  # the link process ends after its answer (app/link/serve.py)
-        if command is DriveCommand.HAS_INJECTOR:
-            return self.drive.fault_injector is not None
         if command in (DriveCommand.INJECT_FAULT, DriveCommand.CLEAR_FAULT):
             injector = self.drive.fault_injector
             if injector is None:
-                return None  # asked first with HAS_INJECTOR: the web side refuses in words
+                return None  # Ready said so: the web side refuses in words, never asks
             return getattr(injector, str(command))(*args)
         return getattr(self.drive, str(command))(*args)
 

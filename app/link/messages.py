@@ -28,8 +28,6 @@ class DriveCommand(StrEnum):
     """What the web process may ask of the link: the ``Drive`` protocol's commands, fault
     injection, and the stream's own (OPEN_STREAM, CLOSE_STREAM, STEP, STOP)."""
 
-    TELEMETRY = "telemetry"
-    BACKEND = "backend"
     TAKE_EVENTS = "take_events"
     ENABLE = "enable"
     DISABLE = "disable"
@@ -40,7 +38,6 @@ class DriveCommand(StrEnum):
     CONFIGURE = "configure"
     INJECT_FAULT = "inject_fault"
     CLEAR_FAULT = "clear_fault"
-    HAS_INJECTOR = "has_injector"
     OPEN_STREAM = "open_stream"
     CLOSE_STREAM = "close_stream"
     STEP = "step"  # lockstep only: run one tick now, answer with its Chunk

@@ -268,10 +268,6 @@ class LinkedDrive:
         self._injector = LinkedFaultInjector(link)
 
     @property
-    def link(self) -> ProcessLink:
-        return self._link
-
-    @property
     def state(self) -> DriveState:
         return self._link.telemetry.state
 

@@ -764,10 +764,7 @@ class Dispatcher:
         try:
             rest = stream.program.remainder(stream.last_offset, here, self.robot, run.plan.mission)
             self._open(run, rest)
-        except ConflictError as exc:
-            self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
-            return
-        except DriveError as exc:
+        except (ConflictError, DriveError) as exc:
             self._end(run, R.FAULTED, f"cannot resume: {exc.detail}", Closing.RELEASE)
             return
         run.resume_pending = False

@@ -24,6 +24,7 @@ from app.link.process_link import ProcessLink
 from app.main import build_services
 from app.runs import Dispatcher, RunState, RunStore
 from cdpr_core import Mission, Plan, ProfileSpec, RobotConfig, Waypoint, plan_mission
+from tests.app.runs.conftest import tick_until
 from tests.support.settings import console_settings
 
 
@@ -59,10 +60,7 @@ def _run_to_the_end(dispatcher: Dispatcher, plan: Plan) -> tuple[str, list[Any],
     dispatcher.enable()
     dispatcher.home()
     run = dispatcher.dispatch(plan)
-    for _ in range(2000):
-        if dispatcher.current_run() is None:
-            break
-        dispatcher.tick()
+    tick_until(dispatcher, lambda: dispatcher.current_run() is None)
     info = dispatcher.get_run(run.run_id)
     rows = [tuple(row.values()) for row in dispatcher.telemetry(run.run_id)]
     events = [event["message"] for event in dispatcher.events(run.run_id)]
@@ -222,10 +220,7 @@ def test_while_the_link_is_down_a_dispatch_stores_nothing_and_an_estop_still_lat
         dispatcher.enable()
         dispatcher.home()
         run = dispatcher.dispatch(short_plan)
-        for _ in range(500):
-            if dispatcher.current_run() is None:
-                break
-            dispatcher.tick()
+        tick_until(dispatcher, lambda: dispatcher.current_run() is None)
         assert dispatcher.get_run(run.run_id).state is RunState.COMPLETED
     finally:
         dispatcher.stop()
